@@ -1,0 +1,36 @@
+"""Benchmark sections for ``wbc bench``.
+
+A section is a module ``wbc.bench.<name>`` with a function
+``run(quick: bool = False) -> dict`` that prints a human-readable table (to
+stderr when JSON is requested) and returns the figures as a JSON-able dict.
+Register it in SECTIONS below.  Benchmarks print figures; they never assert
+timings (timed tests flake on a noisy machine).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from typing import Any
+
+#: section name -> module under wbc.bench
+SECTIONS: dict[str, str] = {
+    "tick": "wbc.bench.tick",
+    "learning": "wbc.bench.learning",
+    "world": "wbc.bench.world",
+    "perception": "wbc.bench.perception",
+}
+
+
+def available() -> list[str]:
+    """Sections whose module is importable (later issues add theirs)."""
+    out = []
+    for name, mod in SECTIONS.items():
+        if importlib.util.find_spec(mod) is not None:
+            out.append(name)
+    return out
+
+
+def run_section(name: str, quick: bool = False) -> dict[str, Any]:
+    module = importlib.import_module(SECTIONS[name])
+    return module.run(quick=quick)

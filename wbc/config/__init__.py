@@ -1,0 +1,5 @@
+"""Declarative configuration: robot descriptions, task stacks, scenarios."""
+
+from wbc.config.loader import load_model, load_yaml
+
+__all__ = ["load_model", "load_yaml"]

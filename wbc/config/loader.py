@@ -1,0 +1,67 @@
+"""Load YAML files into pydantic models with errors that name file, field and value."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from wbc.errors import ConfigError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping from ``path``; a missing file or bad YAML is a ConfigError."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("file not found", file=path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(f"not valid YAML{where}: {getattr(exc, 'problem', exc)}", file=path) from None
+    if not isinstance(data, dict):
+        raise ConfigError("the top level must be a mapping of keys to values", file=path,
+                          value=data, has_value=True)
+    return data
+
+
+def _loc_to_field(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def validation_to_config_error(exc: ValidationError, file: str | Path | None) -> ConfigError:
+    """Turn pydantic's first error into a ConfigError naming file, field and value."""
+    err = exc.errors()[0]
+    loc = tuple(p for p in err.get("loc", ()) if not (isinstance(p, str) and p.startswith("function-")))
+    msg = err.get("msg", "invalid value")
+    if err.get("type") == "extra_forbidden":
+        msg = "unknown key"
+    msg = msg.removeprefix("Value error, ")
+    more = len(exc.errors()) - 1
+    if more:
+        msg += f" (and {more} more error{'s' if more > 1 else ''})"
+    return ConfigError(msg, file=file, field=_loc_to_field(loc) or None,
+                       value=err.get("input"), has_value="input" in err)
+
+
+def load_model(model: type[M], data: dict[str, Any] | str | Path,
+               file: str | Path | None = None, context: dict[str, Any] | None = None) -> M:
+    """Validate ``data`` (a mapping, or a YAML file path) against ``model``."""
+    if isinstance(data, (str, Path)):
+        file = data
+        data = load_yaml(data)
+    try:
+        return model.model_validate(data, context=context)
+    except ValidationError as exc:
+        raise validation_to_config_error(exc, file) from None

@@ -1,0 +1,81 @@
+"""Schema of a robot description YAML (``robots/*.yaml``).
+
+A robot description names a URDF, the controlled joints (everything else is
+locked at ``locked_pose``), the EE frame, the recovery joints of (A22-A23), the
+reference posture, velocity-limit overrides and the simplified collision model:
+capsules in link frames (m) that cover the link meshes, used for the
+robot-obstacle distance of (A19).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class UrdfSource(Strict):
+    """Where the URDF comes from: a file of an installed package, or a file path.
+
+    ``package`` + ``path``: e.g. ``example-robot-data`` and
+    ``robots/baxter_description/urdf/baxter.urdf``.  ``file``: a path, relative
+    to the robot YAML.  ``package://`` mesh URIs resolve against ``mesh_dirs``
+    (relative to the package data root, default ``..``: the folder holding it).
+    """
+
+    package: str | None = None
+    path: str | None = None
+    file: str | None = None
+    mesh_dirs: list[str] = Field(default_factory=lambda: [".."])
+
+    @model_validator(mode="after")
+    def _one_source(self) -> UrdfSource:
+        if (self.file is None) == (self.package is None):
+            raise ValueError("give either 'file' or 'package' with 'path'")
+        if self.package is not None and self.path is None:
+            raise ValueError("'package' needs 'path' (the URDF inside the package)")
+        return self
+
+
+class Capsule(Strict):
+    """A capsule in a link frame: segment ``a``-``b`` (m), radius (m)."""
+
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float = Field(gt=0.0, lt=1.0)
+
+
+class RobotConfig(Strict):
+    """A robot description: see the module docstring."""
+
+    name: str
+    urdf: UrdfSource
+    controlled_joints: list[str] = Field(min_length=1)
+    ee_frame: str
+    locked_pose: dict[str, float] = Field(default_factory=dict)
+    recovery_joints: list[str] = Field(default_factory=list)
+    reference_posture: dict[str, float] = Field(default_factory=dict)
+    velocity_limits: dict[str, float] = Field(default_factory=dict)
+    collision: dict[str, list[Capsule]] = Field(default_factory=dict)
+    #: set by the loader: the folder of the YAML file, for relative paths
+    base_dir: Path | None = Field(default=None, exclude=True)
+
+    @field_validator("velocity_limits")
+    @classmethod
+    def _positive(cls, v: dict[str, float]) -> dict[str, float]:
+        for k, x in v.items():
+            if not x > 0:
+                raise ValueError(f"velocity limit of '{k}' must be > 0 rad/s, got {x}")
+        return v
+
+    @field_validator("controlled_joints")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        dup = sorted({j for j in v if v.count(j) > 1})
+        if dup:
+            raise ValueError(f"joints listed twice: {dup}")
+        return v

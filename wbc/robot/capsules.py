@@ -1,0 +1,142 @@
+"""The simplified collision model: capsules in link frames.
+
+The paper (A.3, ref. [5]) measures the robot-obstacle distance ``L`` against a
+simplified 3-D model of the robot.  Ours is a set of capsules (segment + radius)
+attached to links.  Given obstacle points (world frame, m), :meth:`closest_pairs`
+returns, vectorised over thousands of points, the closest pair
+``(p_r, p_obj)`` and ``L = |p_r - p_obj|`` for each link (or each capsule):
+``p_r`` lies on the capsule surface, and ``L`` is negative when a point is
+inside a capsule (penetration depth).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from wbc.config.robot import Capsule
+    from wbc.robot.model import RobotModel
+
+
+@dataclass(frozen=True)
+class ClosestPair:
+    """Closest robot-obstacle pair of one link (world frame, m).
+
+    ``p_robot`` is on the capsule surface of link ``link`` (pinocchio frame
+    ``frame_id``), ``p_obstacle`` is the obstacle point, ``distance`` is
+    ``L = |p_r - p_obj|`` (negative inside the capsule), and ``normal`` the unit
+    vector from the obstacle to the robot, ``n = (p_r - p_obj)/L`` of (A19).
+    """
+
+    link: str
+    frame_id: int
+    p_robot: np.ndarray
+    p_obstacle: np.ndarray
+    distance: float
+    normal: np.ndarray
+
+
+class CapsuleModel:
+    """Capsules attached to robot links; placed in the world from the model's frames."""
+
+    def __init__(self, robot: RobotModel, links: list[str], frame_ids: np.ndarray,
+                 a_local: np.ndarray, b_local: np.ndarray, radius: np.ndarray) -> None:
+        self.robot = robot
+        self.links = links            # link name of each capsule
+        self.frame_ids = frame_ids    # (C,) pinocchio frame of each capsule
+        self.a_local = a_local        # (C, 3) in the link frame
+        self.b_local = b_local
+        self.radius = radius          # (C,)
+        self.link_names = list(dict.fromkeys(links))
+        self.capsule_link = np.array([self.link_names.index(n) for n in links], dtype=int)
+
+    @classmethod
+    def from_config(cls, robot: RobotModel, links: Mapping[str, Sequence[Capsule]]) -> CapsuleModel:
+        names, fids, a, b, r = [], [], [], [], []
+        for link, caps in links.items():
+            fid = robot.model.getFrameId(link)
+            for c in caps:
+                names.append(link)
+                fids.append(fid)
+                a.append(c.a)
+                b.append(c.b)
+                r.append(c.radius)
+        return cls(robot, names, np.array(fids, dtype=int), np.array(a, float).reshape(-1, 3),
+                   np.array(b, float).reshape(-1, 3), np.array(r, float))
+
+    def __len__(self) -> int:
+        return len(self.links)
+
+    def world_segments(self) -> tuple[np.ndarray, np.ndarray]:
+        """World endpoints ``(A, B)``, each (C, 3), at the last ``robot.update``."""
+        oMf = self.robot.data.oMf
+        A = np.empty((len(self), 3))
+        B = np.empty((len(self), 3))
+        for i, fid in enumerate(self.frame_ids):
+            M = oMf[int(fid)]
+            R, t = M.rotation, M.translation
+            A[i] = R @ self.a_local[i] + t
+            B[i] = R @ self.b_local[i] + t
+        return A, B
+
+    def distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distances (C, N) from every capsule surface to every point, and
+        the closest segment parameters ``t`` (C, N) in [0, 1]."""
+        A, B = self.world_segments()
+        return segment_point_distances(A, B, self.radius, points)
+
+    def closest_pairs(self, points: np.ndarray, per: str = "link",
+                      max_distance: float = np.inf) -> list[ClosestPair]:
+        """Closest pair per link (``per="link"``) or per capsule (``"capsule"``).
+
+        Only pairs with ``L < max_distance`` are returned, nearest first.
+        ``points`` is (N, 3) in the world frame (m); N = 0 gives no pair.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(pts) == 0 or len(self) == 0:
+            return []
+        A, B = self.world_segments()
+        d, t = segment_point_distances(A, B, self.radius, pts)
+        j = np.argmin(d, axis=1)                       # nearest point per capsule
+        dc = d[np.arange(len(self)), j]
+        if per == "link":
+            keep = []
+            for k in range(len(self.link_names)):
+                idx = np.flatnonzero(self.capsule_link == k)
+                keep.append(idx[np.argmin(dc[idx])])
+            cand = np.array(keep, dtype=int)
+        elif per == "capsule":
+            cand = np.arange(len(self))
+        else:
+            raise ValueError(f"per must be 'link' or 'capsule', got {per!r}")
+        cand = cand[dc[cand] < max_distance]
+        cand = cand[np.argsort(dc[cand])]
+        out = []
+        for c in cand:
+            p_obj = pts[j[c]]
+            axis_pt = A[c] + t[c, j[c]] * (B[c] - A[c])
+            v = p_obj - axis_pt
+            nv = np.linalg.norm(v)
+            u = v / nv if nv > 1e-12 else np.array([0.0, 0.0, 1.0])
+            p_r = axis_pt + self.radius[c] * u
+            out.append(ClosestPair(self.links[c], int(self.frame_ids[c]), p_r, p_obj.copy(),
+                                   float(dc[c]), -u))
+        return out
+
+
+def segment_point_distances(A: np.ndarray, B: np.ndarray, radius: np.ndarray,
+                            P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed surface distance (C, N) of N points to C capsules, and the segment
+    parameter ``t`` (C, N) of each point's closest axis point.  Vectorised."""
+    AB = B - A                                         # (C, 3)
+    denom = np.einsum("ij,ij->i", AB, AB)
+    denom = np.where(denom > 1e-18, denom, 1.0)
+    AP = P[None, :, :] - A[:, None, :]                 # (C, N, 3)
+    t = np.clip(np.einsum("cnk,ck->cn", AP, AB) / denom[:, None], 0.0, 1.0)
+    diff = AP - t[:, :, None] * AB[:, None, :]
+    d = np.sqrt(np.einsum("cnk,cnk->cn", diff, diff)) - radius[:, None]
+    return d, t
