@@ -1,0 +1,28 @@
+"""Joint position limits on the next configuration: ``q_min <= q + q' dt <= q_max``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbc.limits.base import Limit
+from wbc.robot.model import RobotModel
+from wbc.tasks.base import TickContext
+
+
+class JointPositionLimit(Limit):
+    """``(q_min - q)/dt <= q' <= (q_max - q)/dt`` (rad/s), limits from the URDF.
+
+    ``margin`` (rad) shrinks the range on both sides.
+    """
+
+    name = "joint_position"
+
+    def __init__(self, robot: RobotModel, margin: float = 0.0) -> None:
+        self.q_min = robot.limits.q_min + margin
+        self.q_max = robot.limits.q_max - margin
+        if np.any(self.q_min > self.q_max):
+            raise ValueError(f"joint position margin {margin} rad empties a joint range")
+
+    def box(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        q = robot.q
+        return (self.q_min - q) / ctx.dt, (self.q_max - q) / ctx.dt

@@ -1,0 +1,324 @@
+"""The task stack: the paper's controller as a strict-priority QP (A16-A30).
+
+A :class:`Stack` holds priority levels of weighted tasks, the hard limits and a
+:class:`~wbc.qp.HierarchicalSolver`.  Every control tick, :meth:`Stack.solve`
+updates the kinematics at ``q``, computes β (A29) from the closest
+robot-obstacle pairs, builds each level's rows and solves them by priority;
+:meth:`Stack.step` wraps it into a safe :class:`Command` (hold position and
+say why when a tick cannot be solved).  The command for a position-controlled
+arm is ``θ_d = θ + q' dt`` (A30, with the missing ``dt``).
+
+``tasks/avoid.yaml`` declares the paper's stack: level 1 the EE pose (A17-A18);
+level 2 the repulsion (A19-A21) weighted ``1 - β`` and the S1/E1/W1 posture
+recovery (A22-A23) weighted ``β``; joint position and velocity limits hard.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from wbc.config.loader import load_model
+from wbc.config.stack import (
+    CollisionDamperConfig,
+    JointPositionConfig,
+    JointVelocityConfig,
+    PoseTaskConfig,
+    PostureTaskConfig,
+    RepulsionTaskConfig,
+    StackConfig,
+)
+from wbc.errors import ConfigError, NoSolutionFound
+from wbc.limits import CollisionDamper, JointPositionLimit, JointVelocityLimit, Limit
+from wbc.qp import Constraints, HierarchicalSolver, Level, paper_closed_form
+from wbc.robot.capsules import ClosestPair
+from wbc.robot.model import RobotModel, load_robot
+from wbc.tasks import PoseTask, PostureTask, RepulsionTask, Task, TickContext
+from wbc.tasks.blend import beta_from_pairs
+
+log = logging.getLogger("wbc.stack")
+
+WeightSpec = float | str  # a number, "beta" or "1 - beta"
+
+
+@dataclass
+class WeightedTask:
+    """A task in a level with its weight: a number, ``"beta"`` or ``"1 - beta"``."""
+
+    task: Task
+    weight: WeightSpec = 1.0
+
+    def value(self, beta: float) -> float:
+        if self.weight == "beta":
+            return beta
+        if self.weight == "1 - beta":
+            return 1.0 - beta
+        return float(self.weight)
+
+
+@dataclass
+class Command:
+    """The result of one tick.
+
+    ``q_dot`` joint velocities (rad/s); ``q_target = q + q_dot dt`` the position
+    command (A30); ``ok`` False when the tick fell back to holding position, with
+    ``message`` saying why; ``beta`` the blend weight used.
+    """
+
+    q_dot: np.ndarray
+    q_target: np.ndarray
+    beta: float
+    ok: bool = True
+    message: str = ""
+    warnings: list[str] = field(default_factory=list)
+
+
+class Stack:
+    """Priority levels of weighted tasks under hard limits; see the module docstring."""
+
+    def __init__(self, robot: RobotModel, levels: Sequence[Sequence[WeightedTask]],
+                 limits: Sequence[Limit] = (), solver: HierarchicalSolver | None = None,
+                 dt: float = 0.01, names: Sequence[str] | None = None) -> None:
+        if not levels or any(len(lv) == 0 for lv in levels):
+            raise ValueError("a stack needs at least one level, and no level may be empty")
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0 s, got {dt}")
+        self.robot = robot
+        self.levels = [list(lv) for lv in levels]
+        self.names = list(names) if names else [f"level{i}" for i in range(len(levels))]
+        self.limits = list(limits)
+        self.solver = solver or HierarchicalSolver(robot.nv)
+        self.dt = float(dt)
+        self.repulsion = next((wt.task for lv in self.levels for wt in lv
+                               if isinstance(wt.task, RepulsionTask)), None)
+        uses_beta = any(isinstance(wt.weight, str) for lv in self.levels for wt in lv)
+        if uses_beta and self.repulsion is None:
+            raise ValueError("weights 'beta' / '1 - beta' need a repulsion task (its L_min, L_max)")
+        self.pose = next((wt.task for lv in self.levels for wt in lv
+                          if isinstance(wt.task, PoseTask)), None)
+        self.last_beta = 1.0
+        self.last_pairs: list[ClosestPair] = []
+        self._needs_higher = any(isinstance(wt.task, RepulsionTask) and wt.task.mode == "auto"
+                                 for lv in self.levels[1:] for wt in lv)
+        n = robot.nv
+        self._lb = np.empty(n)
+        self._ub = np.empty(n)
+
+    # ------------------------------------------------------------------ pieces
+    def beta(self, pairs: Sequence[ClosestPair]) -> float:
+        """(A29) corrected, from the repulsion task's thresholds (1 without one)."""
+        if self.repulsion is None:
+            return 1.0
+        return beta_from_pairs(pairs, self.repulsion.L_min, self.repulsion.L_max)
+
+    def constraints(self, ctx: TickContext) -> tuple[Constraints, list[str]]:
+        """Intersect the limits' boxes, stack their rows.  Where a position box and
+        the velocity box do not meet (a joint already beyond its limit by more
+        than ``v_max dt``), the joint is sent back at the limiting speed and a
+        warning says so."""
+        lb, ub = self._lb, self._ub
+        lb.fill(-np.inf)
+        ub.fill(np.inf)
+        Cs, ls, us = [], [], []
+        for lim in self.limits:
+            box = lim.box(self.robot, ctx)
+            if box is not None:
+                np.maximum(lb, box[0], out=lb)
+                np.minimum(ub, box[1], out=ub)
+            rows = lim.rows(self.robot, ctx)
+            if rows is not None:
+                Cs.append(rows[0])
+                ls.append(rows[1])
+                us.append(rows[2])
+        warnings = []
+        bad = lb > ub
+        if bad.any():
+            for i in np.flatnonzero(bad):
+                warnings.append(f"joint {self.robot.joint_names[i]} is beyond its position "
+                                f"limit by more than v_max*dt: returning at the limit speed")
+            # above q_max the box is [-v_max, (q_max - q)/dt < -v_max]: take -v_max;
+            # below q_min it is [(q_min - q)/dt > v_max, v_max]: take v_max
+            back_down = bad & (ub < 0)
+            ub = np.where(back_down, lb, ub)
+            lb = np.where(bad & ~back_down, ub, lb)
+        if Cs:
+            return Constraints(lb, ub, np.vstack(Cs), np.concatenate(ls), np.concatenate(us)), \
+                warnings
+        return Constraints(lb, ub), warnings
+
+    def level_problems(self, ctx: TickContext) -> list[Level]:
+        """Each level's rows ``(A, b)`` and row weights at the current state."""
+        out = []
+        higher: list[np.ndarray] = []
+        for lv in self.levels:
+            if self._needs_higher:
+                ctx.higher_jacobian = np.vstack(higher) if higher else None
+            As, bs, ws = [], [], []
+            for wt in lv:
+                A, b = wt.task.compute_rows(self.robot, ctx)
+                if A.shape[0] == 0:
+                    continue
+                w = wt.value(ctx.beta)
+                rw = getattr(wt.task, "row_weight", None)
+                As.append(A)
+                bs.append(b)
+                ws.append(np.full(A.shape[0], w) if rw is None or A.shape[0] != len(rw)
+                          else w * rw)
+            if As:
+                lev = Level(np.vstack(As), np.concatenate(bs), np.concatenate(ws))
+            else:
+                lev = Level(np.zeros((0, self.robot.nv)), np.zeros(0), np.zeros(0))
+            out.append(lev)
+            if self._needs_higher and lev.A.shape[0]:
+                higher.append(lev.A[lev.w > 0])
+        return out
+
+    # ------------------------------------------------------------------- solve
+    def solve(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:
+        """Joint velocities ``q'`` (rad/s) at joint positions ``q`` (rad).
+
+        ``pairs``: closest robot-obstacle pairs (world frame).  Raises
+        :class:`NoSolutionFound` when a level cannot be solved, ``ValueError`` on
+        a bad ``q``.
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.robot.nv,):
+            raise ValueError(f"q must have shape ({self.robot.nv},), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"q has non-finite entries: {q.tolist()}")
+        self.robot.update(q)
+        pairs = list(pairs)
+        b = self.beta(pairs)
+        self.last_beta, self.last_pairs = b, pairs
+        ctx = TickContext(self.dt, pairs, b)
+        cons, self._warnings = self.constraints(ctx)
+        return self.solver.solve(self.level_problems(ctx), cons)
+
+    def step(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> Command:
+        """A safe tick: the QP command, or hold position (``q_dot = 0``) with the reason."""
+        q = np.asarray(q, dtype=float)
+        try:
+            qd = self.solve(q, pairs)
+        except (NoSolutionFound, ValueError) as exc:
+            log.warning("tick not solved, holding position: %s", exc)
+            hold = q.copy() if q.shape == (self.robot.nv,) and np.all(np.isfinite(q)) \
+                else (self.robot._q.copy() if self.robot._q is not None
+                      else np.full(self.robot.nv, np.nan))
+            return Command(np.zeros(self.robot.nv), hold, self.last_beta, ok=False,
+                           message=str(exc))
+        return Command(qd, q + qd * self.dt, self.last_beta, warnings=list(self._warnings))
+
+    def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:
+        """The paper's (A28) on this stack's own tasks, ignoring limits (a reference).
+
+        Needs a pose task on the first level; the repulsion and posture tasks of
+        the second level give ``f_o`` and ``f_r``.
+        """
+        self.robot.update(np.asarray(q, dtype=float))
+        pairs = list(pairs)
+        b = self.beta(pairs)
+        ctx = TickContext(self.dt, pairs, b)
+        top = [wt.task for wt in self.levels[0]]
+        if len(top) != 1 or not isinstance(top[0], PoseTask):
+            raise ValueError("closed form needs exactly one pose task on the first level")
+        J_e, x_e = top[0].compute_rows(self.robot, ctx)
+        ctx.higher_jacobian = J_e
+        J_o = x_o = J_r = x_r = None
+        for wt in (self.levels[1] if len(self.levels) > 1 else []):
+            A, r = wt.task.compute_rows(self.robot, ctx)
+            if isinstance(wt.task, RepulsionTask):
+                J_o, x_o = A, r
+            elif isinstance(wt.task, PostureTask):
+                J_r, x_r = A, r
+        return paper_closed_form(J_e, x_e, J_o, x_o, J_r, x_r, b)
+
+
+# ---------------------------------------------------------------- from config
+def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
+                source: str | Path | None = None) -> Stack:
+    """Build a :class:`Stack` from a validated config; check names against the robot."""
+    base = Path(source).resolve().parent if source else Path.cwd()
+
+    def err(msg: str, fld: str, value: object) -> ConfigError:
+        return ConfigError(msg, file=source, field=fld, value=value)
+
+    if robot is None:
+        rpath = base / cfg.robot
+        if not rpath.is_file():
+            raise err("robot description not found", "robot", cfg.robot)
+        robot = load_robot(rpath)
+    levels: list[list[WeightedTask]] = []
+    names = []
+    has_rep = any(isinstance(t, RepulsionTaskConfig) for lv in cfg.levels for t in lv.tasks)
+    for i, lv in enumerate(cfg.levels):
+        tasks = []
+        names.append(lv.name or f"level{i}")
+        for j, t in enumerate(lv.tasks):
+            where = f"levels[{i}].tasks[{j}]"
+            if isinstance(t.weight, str) and not has_rep:
+                raise err("weight 'beta' / '1 - beta' needs a repulsion task in the stack",
+                          f"{where}.weight", t.weight)
+            if isinstance(t, PoseTaskConfig):
+                frame = t.frame or robot.config.ee_frame
+                if not robot.model.existFrame(frame):
+                    raise err("frame not in the robot model", f"{where}.frame", frame)
+                task: Task = PoseTask(robot, frame, gain=np.asarray(t.gain, float),
+                                      name=t.name or "pose")
+            elif isinstance(t, RepulsionTaskConfig):
+                for k, link in enumerate(t.links or []):
+                    if link not in robot.capsules.link_names:
+                        raise err(f"no capsule on this link; links with capsules: "
+                                  f"{robot.capsules.link_names}", f"{where}.links[{k}]", link)
+                task = RepulsionTask(robot, t.L_min, t.L_max, t.v_max, t.mode, t.rank_threshold,
+                                     t.links, name=t.name or "repulsion")
+                task.per = t.per  # type: ignore[attr-defined]
+            elif isinstance(t, PostureTaskConfig):
+                joints = t.joints if t.joints is not None else robot.config.recovery_joints
+                if not joints:
+                    raise err("no joints given and the robot has no recovery_joints",
+                              f"{where}.joints", t.joints)
+                for k, jn in enumerate(joints):
+                    if jn not in robot.joint_index:
+                        raise err(f"not a controlled joint; controlled: {robot.joint_names}",
+                                  f"{where}.joints[{k}]", jn)
+                ref = None
+                if t.reference is not None:
+                    for jn in t.reference:
+                        if jn not in joints:
+                            raise err("reference for a joint the task does not drive",
+                                      f"{where}.reference.{jn}", jn)
+                    ref = [t.reference.get(jn, float(robot.q_ref[robot.joint_index[jn]]))
+                           for jn in joints]
+                task = PostureTask(robot, joints, gain=t.gain, reference=ref,
+                                   name=t.name or "posture")
+            else:  # pragma: no cover - the schema admits no other type
+                raise err("unknown task type", f"{where}.type", t.type)
+            tasks.append(WeightedTask(task, t.weight))
+        levels.append(tasks)
+    limits: list[Limit] = []
+    for i, c in enumerate(cfg.constraints):
+        if isinstance(c, JointPositionConfig):
+            try:
+                limits.append(JointPositionLimit(robot, c.margin))
+            except ValueError as exc:
+                raise err(str(exc), f"constraints[{i}].margin", c.margin) from None
+        elif isinstance(c, JointVelocityConfig):
+            limits.append(JointVelocityLimit(robot, c.scale))
+        elif isinstance(c, CollisionDamperConfig):
+            limits.append(CollisionDamper(c.L_influence, c.L_security, c.xi))
+    try:
+        solver = HierarchicalSolver(robot.nv, cfg.solver.backend, cfg.solver.regularization,
+                                    cfg.solver.min_norm, **cfg.solver.settings)
+    except (ValueError, TypeError) as exc:
+        raise err(str(exc), "solver.backend", cfg.solver.backend) from None
+    return Stack(robot, levels, limits, solver, cfg.dt, names)
+
+
+def load_stack(path: str | Path, robot: RobotModel | None = None) -> Stack:
+    """Load and validate a stack YAML (and its robot), then build the :class:`Stack`."""
+    cfg = load_model(StackConfig, path)
+    return build_stack(cfg, robot, source=path)

@@ -1,0 +1,55 @@
+"""The task abstraction: a desired joint-velocity relation ``J q' = b``.
+
+Convention (the paper's): a task has an error ``e(q)`` = target - current, and a
+task Jacobian ``J`` with ``d(current)/dt = J q'``, so ``de/dq = -J`` for a fixed
+target.  Its QP rows ask ``J q' = v_ff + K e``: the feed-forward velocity of the
+target plus a proportional correction (the pattern of (A17), (A19), (A23)).
+With the rows solved exactly, ``e' = -K e``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wbc.robot.capsules import ClosestPair
+from wbc.robot.model import RobotModel
+
+
+@dataclass
+class TickContext:
+    """What tasks may read this tick besides the robot model.
+
+    ``pairs``: closest robot-obstacle pairs (world frame, m); ``beta`` the blend
+    weight of (A29); ``higher_jacobian``: the stacked task Jacobians of the
+    levels above the task's level (for null-space reasoning such as the
+    repulsion task's rank test, (A20-A21)); ``dt`` the control period (s).
+    """
+
+    dt: float
+    pairs: list[ClosestPair] = field(default_factory=list)
+    beta: float = 1.0
+    higher_jacobian: np.ndarray | None = None
+
+
+class Task(ABC):
+    """Base class of a task: ``compute_error``, ``compute_jacobian``, ``compute_rows``."""
+
+    name: str = "task"
+
+    @abstractmethod
+    def compute_error(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
+        """Task error ``e`` (target - current), shape (m,)."""
+
+    @abstractmethod
+    def compute_jacobian(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
+        """Task Jacobian ``J`` (m, nv): ``d(current)/dt = J q'``."""
+
+    def compute_rows(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        """QP rows ``(J, b)`` of the desired relation ``J q' = b``."""
+        return self.compute_jacobian(robot, ctx), self.compute_error(robot, ctx)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"

@@ -1,0 +1,97 @@
+"""EE pose tracking, the top-priority task (A17-A18).
+
+``J_e q' = x'_d + K_e e_x`` with the SE(3) log error
+``e_x = log6(oMe^-1 oMd)``: the twist, in the EE frame, that brings the EE
+onto the target ``oMd`` in unit time (NOTES section 3: a log-map error rather
+than the paper's Euler-angle difference).  The target is the DMP pose ``x_d``
+plus the admittance offset ``Δx`` of (A14) added to its translation (world
+frame, m): ``x^_d = x_d + Δx``.
+
+Exact derivatives: with ``M = oMe^-1 oMd`` and the EE body twist ``ν_e = J_local q'``,
+``e' = Jlog6(M) ν_d - Jlog6(M) Ad(M^-1) J_local q'``, so the task Jacobian is
+``J = Jlog6(M) Ad(M^-1) J_local`` (6 x nv) and the feed-forward is
+``Jlog6(M) ν_d``, ``ν_d`` the target's body twist (its world-aligned linear and
+angular velocity rotated into the target frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.robot.model import LOCAL, RobotModel
+from wbc.tasks.base import Task, TickContext
+
+
+class PoseTask(Task):
+    """6-D EE pose task.
+
+    Args:
+        frame: the EE frame name.
+        gain: ``K_e`` (1/s), a scalar or 6 values (linear xyz, angular xyz).
+        weight: per-row cost weights (6 values or a scalar), for soft use.
+    """
+
+    def __init__(self, robot: RobotModel, frame: str, gain: float | np.ndarray = 5.0,
+                 weight: float | np.ndarray = 1.0, name: str = "pose") -> None:
+        self.name = name
+        self.frame = frame
+        self.frame_id = robot.frame_id(frame)
+        self.gain = np.broadcast_to(np.asarray(gain, dtype=float), (6,)).copy()
+        self.row_weight = np.broadcast_to(np.asarray(weight, dtype=float), (6,)).copy()
+        #: oMd without offset (world); None holds the pose found at the first tick
+        self.target: pin.SE3 | None = None
+        self.target_velocity = np.zeros(6)             # [v; ω] world-aligned (m/s, rad/s)
+        self.offset = np.zeros(3)                      # Δx, world frame (m)
+        self._M: pin.SE3 | None = None
+
+    def set_target(self, pose: pin.SE3, velocity: np.ndarray | None = None) -> None:
+        """Target pose ``x_d`` (world) and its velocity ``x'_d`` ([v; ω], world-aligned)."""
+        self.target = pin.SE3(pose)
+        if velocity is not None:
+            self.target_velocity[:] = velocity
+        else:
+            self.target_velocity[:] = 0.0
+
+    def set_offset(self, offset: np.ndarray) -> None:
+        """Admittance offset ``Δx`` (world frame, m), added to the target translation."""
+        self.offset[:] = offset
+
+    def desired_pose(self, robot: RobotModel | None = None) -> pin.SE3:
+        """``x^_d = x_d + Δx`` (world).  Without a target yet, the current pose
+        (read from ``robot``) becomes the target."""
+        if self.target is None:
+            if robot is None:
+                raise RuntimeError("pose task has no target yet")
+            self.target = pin.SE3(robot.data.oMf[self.frame_id])
+        return pin.SE3(self.target.rotation, self.target.translation + self.offset)
+
+    def _relative(self, robot: RobotModel) -> pin.SE3:
+        return robot.data.oMf[self.frame_id].actInv(self.desired_pose(robot))
+
+    def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
+        """``e_x = log6(oMe^-1 x^_d)`` (EE frame; m and rad)."""
+        return pin.log6(self._relative(robot)).vector
+
+    def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
+        """``Jlog6(M) Ad(M^-1) J_local`` (6 x nv), ``M = oMe^-1 x^_d``."""
+        M = self._relative(robot)
+        J = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
+        return pin.Jlog6(M) @ (M.inverse().action @ J)
+
+    def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e e_x``."""
+        Md = self.desired_pose(robot)
+        M = robot.data.oMf[self.frame_id].actInv(Md)
+        e = pin.log6(M).vector
+        Jlog = pin.Jlog6(M)
+        Jl = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
+        A = Jlog @ (M.inverse().action @ Jl)
+        b = self.gain * e
+        if self.target_velocity.any():
+            # target body twist: rotate the world-aligned [v; ω] into the target frame
+            Rt = Md.rotation.T
+            nu = np.concatenate([Rt @ self.target_velocity[:3], Rt @ self.target_velocity[3:]])
+            b = b + Jlog @ nu
+        return A, b

@@ -1,0 +1,126 @@
+"""Repulsion of the robot points closest to obstacles (A19-A21, A.3).
+
+For each closest pair ``(p_r, p_obj)`` with distance ``L = |p_r - p_obj|`` (m):
+
+- speed (A.3): ``|x'_o| = v_max`` for ``L <= L_min``,
+  ``h(L) v_max`` with ``h = (L_max - L)/(L_max - L_min)`` in between, ``0`` for
+  ``L >= L_max`` (pairs at ``L >= L_max`` give no rows at all);
+- direction: away from the obstacle, ``n = (p_r - p_obj)/L`` (NOTES §3: the
+  paper prints ``p_obj - p_r``, which points into the obstacle);
+- 3-D task (A19) ``J_o q' = |x'_o| n`` when the point can move in 3-D within
+  the null space of the levels above (``J_o`` the 3 x nv translational Jacobian
+  of ``p_r``, world frame);
+- otherwise the scalar fallback (A20-A21) ``n^T J_o q' = |x'_o|``, solvable down
+  to rank 1.  The rank is the number of singular values of ``J_o Z`` above
+  ``rank_threshold`` (m/rad: a point speed of that many m/s per rad/s of
+  null-space motion), ``Z`` an orthonormal basis of that null space.
+
+On a 7-DOF arm under a full 6-D EE task the null space is 1-D, so the scalar
+fallback is the rule there; the 3-D form applies when the levels above leave
+three or more directions free (e.g. a position-only EE task).
+Several pairs (one per link, or per obstacle cluster) each give their own rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from wbc.robot.capsules import ClosestPair
+from wbc.robot.model import RobotModel
+from wbc.tasks.base import Task, TickContext
+
+#: default singular-value threshold of the rank test (m/rad)
+RANK_THRESHOLD = 1e-3
+
+
+def repulsion_speed(L: float | np.ndarray, L_min: float, L_max: float, v_max: float
+                    ) -> float | np.ndarray:
+    """(A.3) speed profile ``v_max * clip((L_max - L)/(L_max - L_min), 0, 1)`` (m/s)."""
+    return v_max * np.clip((L_max - np.asarray(L, dtype=float)) / (L_max - L_min), 0.0, 1.0)
+
+
+def null_space_basis(J: np.ndarray | None, nv: int, tol: float = 1e-9) -> np.ndarray:
+    """Orthonormal basis (nv, k) of the null space of ``J`` (identity if ``J`` is None)."""
+    if J is None or J.shape[0] == 0:
+        return np.eye(nv)
+    _, s, Vt = np.linalg.svd(J, full_matrices=True)
+    rank = int(np.sum(s > tol * max(1.0, s[0] if len(s) else 0.0)))
+    return Vt[rank:].T
+
+
+class RepulsionTask(Task):
+    """Move robot points away from obstacles; see the module docstring.
+
+    Args:
+        L_min, L_max: distance thresholds (m), ``0 <= L_min < L_max``.
+        v_max: repulsion speed at ``L <= L_min`` (m/s).
+        mode: ``"auto"`` (rank test), ``"3d"`` or ``"scalar"`` (forced).
+        rank_threshold: singular-value threshold of the rank test (m/rad).
+        links: only pairs on these links (default: all links of the capsule model).
+    """
+
+    def __init__(self, robot: RobotModel, L_min: float = 0.10, L_max: float = 0.30,
+                 v_max: float = 0.2, mode: str = "auto", rank_threshold: float = RANK_THRESHOLD,
+                 links: Sequence[str] | None = None, name: str = "repulsion") -> None:
+        if not 0.0 <= L_min < L_max:
+            raise ValueError(f"need 0 <= L_min < L_max, got L_min={L_min}, L_max={L_max}")
+        if not v_max > 0.0:
+            raise ValueError(f"v_max must be > 0 m/s, got {v_max}")
+        if mode not in ("auto", "3d", "scalar"):
+            raise ValueError(f"mode must be 'auto', '3d' or 'scalar', got {mode!r}")
+        self.name = name
+        self.L_min, self.L_max, self.v_max = float(L_min), float(L_max), float(v_max)
+        self.mode = mode
+        self.rank_threshold = float(rank_threshold)
+        self.links = set(links) if links is not None else None
+        self.nv = robot.nv
+        #: per active pair of the last tick: (pair, rank, rows used: 3 or 1)
+        self.last: list[tuple[ClosestPair, int, int]] = []
+
+    def active_pairs(self, ctx: TickContext) -> list[ClosestPair]:
+        return [p for p in ctx.pairs if p.distance < self.L_max
+                and (self.links is None or p.link in self.links)]
+
+    def speed(self, L: float) -> float:
+        return float(repulsion_speed(L, self.L_min, self.L_max, self.v_max))
+
+    def compute_error(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
+        """Desired repulsion velocity of each active pair, stacked: ``|x'_o| n`` (m/s)."""
+        out = [self.speed(p.distance) * p.normal for p in self.active_pairs(ctx)]
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def compute_jacobian(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
+        """Stacked 3 x nv point Jacobians ``J_o`` of the active pairs (world frame)."""
+        out = [robot.point_jacobian(p.frame_id, p.p_robot) for p in self.active_pairs(ctx)]
+        return np.vstack(out) if out else np.zeros((0, self.nv))
+
+    def compute_rows(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        """(A19) 3-D rows, or (A21) scalar rows, per active pair."""
+        pairs = self.active_pairs(ctx)
+        self.last = []
+        if not pairs:
+            return np.zeros((0, self.nv)), np.zeros(0)
+        Z = null_space_basis(ctx.higher_jacobian, self.nv) if self.mode == "auto" else None
+        rows, rhs = [], []
+        for p in pairs:
+            Jo = robot.point_jacobian(p.frame_id, p.p_robot)
+            s = self.speed(p.distance)
+            if self.mode == "auto":
+                JZ = Jo @ Z
+                sv = np.linalg.svd(JZ, compute_uv=False) if JZ.size else np.zeros(0)
+                rank = int(np.sum(sv > self.rank_threshold))
+                three = rank >= 3
+            else:
+                rank = -1
+                three = self.mode == "3d"
+            if three:
+                rows.append(Jo)
+                rhs.append(s * p.normal)
+                self.last.append((p, rank, 3))
+            else:
+                rows.append((p.normal @ Jo)[None, :])
+                rhs.append(np.array([s]))
+                self.last.append((p, rank, 1))
+        return np.vstack(rows), np.concatenate(rhs)
