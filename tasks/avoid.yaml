@@ -29,4 +29,4 @@ constraints:
   - type: joint_velocity
 solver:
   backend: proxsuite
-  regularization: 1.0e-9
+  regularization: 1.0e-10

@@ -102,6 +102,8 @@ class Stack:
                           if isinstance(wt.task, PoseTask)), None)
         self.last_beta = 1.0
         self.last_pairs: list[ClosestPair] = []
+        self._last_good_q: np.ndarray | None = None
+        self._warnings: list[str] = []
         self._needs_higher = any(isinstance(wt.task, RepulsionTask) and wt.task.mode == "auto"
                                  for lv in self.levels[1:] for wt in lv)
         n = robot.nv
@@ -201,15 +203,18 @@ class Stack:
     def step(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> Command:
         """A safe tick: the QP command, or hold position (``q_dot = 0``) with the reason."""
         q = np.asarray(q, dtype=float)
+        valid = q.shape == (self.robot.nv,) and bool(np.all(np.isfinite(q)))
         try:
             qd = self.solve(q, pairs)
         except (NoSolutionFound, ValueError) as exc:
+            hold = q.copy() if valid else self._last_good_q
+            if hold is None:
+                raise ValueError(f"no safe command: {exc}, and no earlier valid joint "
+                                 "positions to hold") from None
             log.warning("tick not solved, holding position: %s", exc)
-            hold = q.copy() if q.shape == (self.robot.nv,) and np.all(np.isfinite(q)) \
-                else (self.robot._q.copy() if self.robot._q is not None
-                      else np.full(self.robot.nv, np.nan))
-            return Command(np.zeros(self.robot.nv), hold, self.last_beta, ok=False,
+            return Command(np.zeros(self.robot.nv), hold.copy(), self.last_beta, ok=False,
                            message=str(exc))
+        self._last_good_q = q.copy()
         return Command(qd, q + qd * self.dt, self.last_beta, warnings=list(self._warnings))
 
     def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:

@@ -125,7 +125,7 @@ class SolverConfig(Strict):
     """``backend``: ``proxsuite`` or a qpsolvers solver name (``osqp``, ``daqp``, ...)."""
 
     backend: str = "proxsuite"
-    regularization: Annotated[float, Field(gt=0.0)] = 1e-9
+    regularization: Annotated[float, Field(gt=0.0)] = 1e-10
     min_norm: Literal["auto", "always", "never"] = "auto"
     settings: dict[str, float | int | bool] = Field(default_factory=dict)
 

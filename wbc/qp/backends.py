@@ -7,6 +7,7 @@ the backend's status when it cannot.
 
 from __future__ import annotations
 
+import warnings
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -36,7 +37,7 @@ def _finite(v: np.ndarray | None) -> np.ndarray | None:
 
 
 class ProxsuiteBackend(Backend):
-    """proxsuite's dense ProxQP.  One QP object per (level, n_eq, n_in), created
+    """proxsuite's dense ProxQP.  One QP object per (level, n, n_eq, n_in), created
     once with ``init`` and then ``update``-d and warm-started from its previous
     result every tick.  Box constraints use proxsuite's native box support."""
 
@@ -48,11 +49,11 @@ class ProxsuiteBackend(Backend):
         from wbc.qp.proxsuite_import import load
 
         self._proxqp = load()
-        self._qps: dict[tuple[int, int, int], Any] = {}
+        self._qps: dict[tuple[int, int, int, int, bool], Any] = {}
         self._solved = self._proxqp.QPSolverOutput.PROXQP_SOLVED
 
-    def _new(self, n_eq: int, n_in: int) -> Any:
-        qp = self._proxqp.dense.QP(self.n, n_eq, n_in, True)
+    def _new(self, n: int, n_eq: int, n_in: int, box: bool) -> Any:
+        qp = self._proxqp.dense.QP(n, n_eq, n_in, box)
         s = qp.settings
         s.eps_abs = float(self.settings["eps_abs"])
         s.eps_rel = float(self.settings["eps_rel"])
@@ -61,8 +62,9 @@ class ProxsuiteBackend(Backend):
         return qp
 
     def solve(self, level, H, g, E, e, cons):
-        n_eq, n_in = E.shape[0], cons.n_in
-        key = (level, n_eq, n_in)
+        n, n_eq, n_in = H.shape[0], E.shape[0], cons.n_in
+        box = cons.lb is not None
+        key = (level, n, n_eq, n_in, box)
         qp = self._qps.get(key)
         A = E if n_eq else None
         b = e if n_eq else None
@@ -72,11 +74,17 @@ class ProxsuiteBackend(Backend):
         lb, ub = _finite(cons.lb), _finite(cons.ub)
         first = qp is None
         if first:
-            qp = self._new(n_eq, n_in)
-            qp.init(H, g, A, b, C, lo, up, lb, ub)
+            qp = self._new(n, n_eq, n_in, box)
+            if box:
+                qp.init(H, g, A, b, C, lo, up, lb, ub)
+            else:
+                qp.init(H, g, A, b, C, lo, up)
             self._qps[key] = qp
         else:
-            qp.update(H, g, A, b, C, lo, up, lb, ub)
+            if box:
+                qp.update(H, g, A, b, C, lo, up, lb, ub)
+            else:
+                qp.update(H, g, A, b, C, lo, up)
         qp.solve()
         if first:
             # warm starts only once a previous result exists (proxsuite 0.8 crashes
@@ -139,8 +147,11 @@ class QpsolversBackend(Backend):
             H = sparse.csc_matrix(H)
             G = None if G is None else sparse.csc_matrix(G)
             A = None if A is None else sparse.csc_matrix(A)
-        x = self._qpsolvers.solve_qp(H, g, G, h, A, b, cons.lb, cons.ub, solver=self.name,
-                                     initvals=x0, **self.settings)
+        with warnings.catch_warnings():
+            # osqp 1.1 warns that a default will change; qpsolvers handles failures
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
+            x = self._qpsolvers.solve_qp(H, g, G, h, A, b, cons.lb, cons.ub, solver=self.name,
+                                         initvals=x0, **self.settings)
         if x is None:
             self._x0.pop(level, None)
             raise NoSolutionFound(f"level {level}: {self.name} found no solution",

@@ -1,0 +1,38 @@
+"""Shared fixtures: the Baxter right arm and the paper's stack."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture()
+def baxter():
+    from wbc.robot import load_robot
+
+    robot = load_robot(ROOT / "robots" / "baxter.yaml")
+    robot.update(robot.neutral())
+    return robot
+
+
+@pytest.fixture()
+def avoid_stack():
+    from wbc.stack import load_stack
+
+    return load_stack(ROOT / "tasks" / "avoid.yaml")
+
+
+def random_q(robot, rng: np.random.Generator, shrink: float = 0.9) -> np.ndarray:
+    """A random configuration inside the joint limits (shrunk about their centre)."""
+    lo, hi = robot.limits.q_min, robot.limits.q_max
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * shrink
+    return mid + half * rng.uniform(-1.0, 1.0, size=robot.nv)

@@ -1,0 +1,100 @@
+"""Pose task (A17-A18): Jacobian vs finite differences, zero error, convergence, (A31-A32)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from tests.conftest import random_q
+from wbc.tasks import PoseTask
+
+
+def _task(robot, q, offset=(0.05, -0.04, 0.03), rot=0.2):
+    robot.update(q)
+    task = PoseTask(robot, "right_gripper", gain=2.0)
+    target = robot.ee_pose() * pin.SE3(pin.exp3(np.array([rot, -rot, 0.5 * rot])), np.zeros(3))
+    target.translation = target.translation + np.asarray(offset)
+    task.set_target(target)
+    return task
+
+
+def test_jacobian_matches_finite_differences(baxter):
+    """``de/dq = -J`` for the SE(3) log error (fixed target)."""
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = random_q(baxter, rng)
+        task = _task(baxter, q)
+        baxter.update(q)
+        e0 = task.compute_error(baxter)
+        J = task.compute_jacobian(baxter)
+        eps = 1e-7
+        J_fd = np.zeros_like(J)
+        for k in range(baxter.nv):
+            dq = np.zeros(baxter.nv)
+            dq[k] = eps
+            baxter.update(q + dq)
+            J_fd[:, k] = -(task.compute_error(baxter) - e0) / eps
+        np.testing.assert_allclose(J, J_fd, atol=2e-6)
+
+
+def test_feed_forward_cancels_a_moving_target(baxter):
+    """With ``J q' = Jlog ν_d`` and zero gain, a target moving at ``x'_d`` keeps e constant."""
+    q = baxter.neutral()
+    task = _task(baxter, q)
+    task.gain[:] = 0.0
+    v = np.array([0.1, -0.05, 0.02, 0.3, -0.2, 0.1])
+    task.set_target(task.target, v)
+    baxter.update(q)
+    A, b = task.compute_rows(baxter)
+    e0 = task.compute_error(baxter)
+    qd = np.linalg.lstsq(A, b, rcond=None)[0]
+    dt = 1e-6
+    moved = pin.SE3(task.target)
+    moved.translation = moved.translation + v[:3] * dt
+    moved.rotation = pin.exp3(v[3:] * dt) @ moved.rotation
+    task.set_target(moved, v)
+    baxter.update(q + qd * dt)
+    np.testing.assert_allclose(task.compute_error(baxter), e0, atol=1e-9)
+
+
+def test_zero_error_gives_zero_command(baxter):
+    from wbc.stack import Stack, WeightedTask
+
+    q = baxter.neutral()
+    baxter.update(q)
+    task = PoseTask(baxter, "right_gripper")
+    task.set_target(baxter.ee_pose())
+    stack = Stack(baxter, [[WeightedTask(task)]])
+    np.testing.assert_allclose(stack.solve(q), 0.0, atol=1e-9)
+    np.testing.assert_allclose(task.compute_error(baxter), 0.0, atol=1e-12)
+
+
+def test_closed_loop_converges_and_lyapunov_never_increases(baxter):
+    """(A31-A32): with the EE task solved exactly, ``V = e^T e / 2`` decreases."""
+    from wbc.stack import Stack, WeightedTask
+
+    q = baxter.neutral()
+    task = _task(baxter, q, offset=(0.08, 0.05, -0.06), rot=0.3)
+    stack = Stack(baxter, [[WeightedTask(task)]], dt=0.01)
+    V = []
+    for _ in range(400):
+        qd = stack.solve(q)
+        V.append(0.5 * float(task.compute_error(baxter) @ task.compute_error(baxter)))
+        q = q + qd * 0.01
+    assert V[-1] < 1e-6 * V[0]  # (1 - K dt)^(2*400) = 9.6e-8
+    assert np.all(np.diff(V) <= 1e-15)
+    # the rate is the gain's: e(t) = e0 exp(-K t), so V ~ exp(-2 K t)
+    ratio = V[100] / V[0]
+    assert np.isclose(ratio, (1 - 2.0 * 0.01) ** 200, rtol=0.05)
+
+
+def test_offset_moves_the_desired_position(baxter):
+    q = baxter.neutral()
+    baxter.update(q)
+    task = PoseTask(baxter, "right_gripper")
+    task.set_target(baxter.ee_pose())
+    task.set_offset(np.array([0.0, 0.02, 0.0]))
+    e = task.compute_error(baxter)
+    # the EE-frame translation error is R^T Δx (no rotation error)
+    np.testing.assert_allclose(e[:3], baxter.ee_pose().rotation.T @ [0.0, 0.02, 0.0], atol=1e-12)
+    np.testing.assert_allclose(e[3:], 0.0, atol=1e-12)
