@@ -45,19 +45,26 @@ log = logging.getLogger("wbc.stack")
 WeightSpec = float | str  # a number, "beta" or "1 - beta"
 
 
-@dataclass
 class WeightedTask:
     """A task in a level with its weight: a number, ``"beta"`` or ``"1 - beta"``."""
 
-    task: Task
-    weight: WeightSpec = 1.0
+    __slots__ = ("task", "weight", "_kind", "_value")
+
+    def __init__(self, task: Task, weight: WeightSpec = 1.0) -> None:
+        if isinstance(weight, str) and weight not in ("beta", "1 - beta"):
+            raise ValueError(f"weight must be a number, 'beta' or '1 - beta', got {weight!r}")
+        if not isinstance(weight, str) and not weight >= 0:
+            raise ValueError(f"weight must be >= 0, got {weight!r}")
+        self.task = task
+        self.weight = weight
+        self._kind = weight if isinstance(weight, str) else None
+        self._value = 0.0 if isinstance(weight, str) else float(weight)
 
     def value(self, beta: float) -> float:
-        if self.weight == "beta":
-            return beta
-        if self.weight == "1 - beta":
-            return 1.0 - beta
-        return float(self.weight)
+        k = self._kind
+        if k is None:
+            return self._value
+        return beta if k == "beta" else 1.0 - beta
 
 
 @dataclass
@@ -107,8 +114,9 @@ class Stack:
         self._needs_higher = any(isinstance(wt.task, RepulsionTask) and wt.task.mode == "auto"
                                  for lv in self.levels[1:] for wt in lv)
         n = robot.nv
-        self._lb = np.empty(n)
-        self._ub = np.empty(n)
+        self._inf = np.full(n, np.inf)
+        self._ninf = np.full(n, -np.inf)
+        self._ctx = TickContext(self.dt, rank_tol=self.solver.rank_tol)
 
     # ------------------------------------------------------------------ pieces
     def beta(self, pairs: Sequence[ClosestPair]) -> float:
@@ -122,23 +130,23 @@ class Stack:
         the velocity box do not meet (a joint already beyond its limit by more
         than ``v_max dt``), the joint is sent back at the limiting speed and a
         warning says so."""
-        lb, ub = self._lb, self._ub
-        lb.fill(-np.inf)
-        ub.fill(np.inf)
+        lb = ub = None
         Cs, ls, us = [], [], []
         for lim in self.limits:
             box = lim.box(self.robot, ctx)
             if box is not None:
-                np.maximum(lb, box[0], out=lb)
-                np.minimum(ub, box[1], out=ub)
+                lb = box[0] if lb is None else np.maximum(lb, box[0])
+                ub = box[1] if ub is None else np.minimum(ub, box[1])
             rows = lim.rows(self.robot, ctx)
             if rows is not None:
                 Cs.append(rows[0])
                 ls.append(rows[1])
                 us.append(rows[2])
+        if lb is None:
+            lb, ub = self._ninf, self._inf
         warnings = []
         bad = lb > ub
-        if bad.any():
+        if bad.any():   # (a comparison and a reduction: ~1 µs a tick)
             for i in np.flatnonzero(bad):
                 warnings.append(f"joint {self.robot.joint_names[i]} is beyond its position "
                                 f"limit by more than v_max*dt: returning at the limit speed")
@@ -148,35 +156,37 @@ class Stack:
             ub = np.where(back_down, lb, ub)
             lb = np.where(bad & ~back_down, ub, lb)
         if Cs:
-            return Constraints(lb, ub, np.vstack(Cs), np.concatenate(ls), np.concatenate(us)), \
-                warnings
-        return Constraints(lb, ub), warnings
+            return Constraints(lb, ub, np.vstack(Cs), np.concatenate(ls), np.concatenate(us),
+                               checked=True), warnings
+        return Constraints(lb, ub, checked=True), warnings
 
     def level_problems(self, ctx: TickContext) -> list[Level]:
-        """Each level's rows ``(A, b)`` and row weights at the current state."""
+        """Each level's row blocks ``(A, b, w)`` at the current state (tasks of
+        weight 0 left out)."""
         out = []
         higher: list[np.ndarray] = []
-        for lv in self.levels:
+        robot = self.robot
+        for k, lv in enumerate(self.levels):
             if self._needs_higher:
-                ctx.higher_jacobian = np.vstack(higher) if higher else None
-            As, bs, ws = [], [], []
+                ctx.set_higher(np.vstack(higher) if higher else None)
+                if k == 1 and ctx.higher_jacobian is not None:
+                    # level 0's null space: computed at most once, shared with the solver
+                    ctx.higher_null_space()
+                    out[0].null_space = ctx._null
+            parts = []
             for wt in lv:
-                A, b = wt.task.compute_rows(self.robot, ctx)
+                w = wt.value(ctx.beta)
+                if w <= 0.0:
+                    continue
+                A, b = wt.task.compute_rows(robot, ctx)
                 if A.shape[0] == 0:
                     continue
-                w = wt.value(ctx.beta)
-                rw = getattr(wt.task, "row_weight", None)
-                As.append(A)
-                bs.append(b)
-                ws.append(np.full(A.shape[0], w) if rw is None or A.shape[0] != len(rw)
-                          else w * rw)
-            if As:
-                lev = Level(np.vstack(As), np.concatenate(bs), np.concatenate(ws))
-            else:
-                lev = Level(np.zeros((0, self.robot.nv)), np.zeros(0), np.zeros(0))
-            out.append(lev)
-            if self._needs_higher and lev.A.shape[0]:
-                higher.append(lev.A[lev.w > 0])
+                task = wt.task
+                rw = task.row_weight
+                parts.append((A, b, w, task.gram) if rw is None else (A, b, w * rw, None))
+                if self._needs_higher:
+                    higher.append(A)
+            out.append(Level(parts=parts))
         return out
 
     # ------------------------------------------------------------------- solve
@@ -187,16 +197,18 @@ class Stack:
         :class:`NoSolutionFound` when a level cannot be solved, ``ValueError`` on
         a bad ``q``.
         """
-        q = np.asarray(q, dtype=float)
+        if type(q) is not np.ndarray:
+            q = np.asarray(q, dtype=float)
         if q.shape != (self.robot.nv,):
             raise ValueError(f"q must have shape ({self.robot.nv},), got {q.shape}")
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             raise ValueError(f"q has non-finite entries: {q.tolist()}")
         self.robot.update(q)
-        pairs = list(pairs)
-        b = self.beta(pairs)
+        b = self.beta(pairs) if self.repulsion is not None else 1.0
         self.last_beta, self.last_pairs = b, pairs
-        ctx = TickContext(self.dt, pairs, b)
+        ctx = self._ctx
+        ctx.pairs, ctx.beta = pairs, b
+        ctx.set_higher(None)
         cons, self._warnings = self.constraints(ctx)
         return self.solver.solve(self.level_problems(ctx), cons)
 
@@ -226,12 +238,12 @@ class Stack:
         self.robot.update(np.asarray(q, dtype=float))
         pairs = list(pairs)
         b = self.beta(pairs)
-        ctx = TickContext(self.dt, pairs, b)
+        ctx = TickContext(self.dt, pairs, b, rank_tol=self.solver.rank_tol)
         top = [wt.task for wt in self.levels[0]]
         if len(top) != 1 or not isinstance(top[0], PoseTask):
             raise ValueError("closed form needs exactly one pose task on the first level")
         J_e, x_e = top[0].compute_rows(self.robot, ctx)
-        ctx.higher_jacobian = J_e
+        ctx.set_higher(J_e)
         J_o = x_o = J_r = x_r = None
         for wt in (self.levels[1] if len(self.levels) > 1 else []):
             A, r = wt.task.compute_rows(self.robot, ctx)

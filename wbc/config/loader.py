@@ -40,10 +40,30 @@ def _loc_to_field(loc: tuple[Any, ...]) -> str:
     return out
 
 
-def validation_to_config_error(exc: ValidationError, file: str | Path | None) -> ConfigError:
+def _strip_tags(loc: tuple[Any, ...], data: Any) -> tuple[Any, ...]:
+    """Drop the union tags pydantic inserts in error locations (``tasks[0].pose.gain``
+    -> ``tasks[0].gain``): a part that is not a key of the data there but is its
+    ``type`` value."""
+    out = []
+    cur = data
+    for part in loc:
+        if isinstance(part, str) and part.startswith("function-"):
+            continue
+        if isinstance(cur, dict) and part not in cur and cur.get("type") == part:
+            continue
+        out.append(part)
+        try:
+            cur = cur[part]
+        except (KeyError, IndexError, TypeError):
+            cur = None
+    return tuple(out)
+
+
+def validation_to_config_error(exc: ValidationError, file: str | Path | None,
+                               data: Any = None) -> ConfigError:
     """Turn pydantic's first error into a ConfigError naming file, field and value."""
     err = exc.errors()[0]
-    loc = tuple(p for p in err.get("loc", ()) if not (isinstance(p, str) and p.startswith("function-")))
+    loc = _strip_tags(tuple(err.get("loc", ())), data)
     msg = err.get("msg", "invalid value")
     if err.get("type") == "extra_forbidden":
         msg = "unknown key"
@@ -64,4 +84,4 @@ def load_model(model: type[M], data: dict[str, Any] | str | Path,
     try:
         return model.model_validate(data, context=context)
     except ValidationError as exc:
-        raise validation_to_config_error(exc, file) from None
+        raise validation_to_config_error(exc, file, data) from None

@@ -23,6 +23,11 @@ class JointPositionLimit(Limit):
         if np.any(self.q_min > self.q_max):
             raise ValueError(f"joint position margin {margin} rad empties a joint range")
 
+        self._dt = None
+
     def box(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
-        q = robot.q
-        return (self.q_min - q) / ctx.dt, (self.q_max - q) / ctx.dt
+        if ctx.dt != self._dt:
+            self._dt = ctx.dt
+            self._lo, self._hi = self.q_min / ctx.dt, self.q_max / ctx.dt
+        qd = robot.q / ctx.dt
+        return self._lo - qd, self._hi - qd

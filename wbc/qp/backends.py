@@ -15,7 +15,6 @@ import numpy as np
 
 from wbc.errors import NoSolutionFound
 
-_BIG = 1e20  # finite stand-in for infinite bounds
 
 
 class Backend(ABC):
@@ -30,10 +29,6 @@ class Backend(ABC):
     def solve(self, level: int, H: np.ndarray, g: np.ndarray, E: np.ndarray, e: np.ndarray,
               cons: Any) -> np.ndarray:
         """Solve one level's QP; ``level`` keys warm starts and cached structures."""
-
-
-def _finite(v: np.ndarray | None) -> np.ndarray | None:
-    return None if v is None else np.clip(v, -_BIG, _BIG)
 
 
 class ProxsuiteBackend(Backend):
@@ -62,16 +57,17 @@ class ProxsuiteBackend(Backend):
         return qp
 
     def solve(self, level, H, g, E, e, cons):
-        n, n_eq, n_in = H.shape[0], E.shape[0], cons.n_in
+        n, n_in = H.shape[0], cons.n_in
+        n_eq = 0 if E is None else E.shape[0]
         box = cons.lb is not None
         key = (level, n, n_eq, n_in, box)
         qp = self._qps.get(key)
         A = E if n_eq else None
         b = e if n_eq else None
         C = cons.C if n_in else None
-        lo = _finite(cons.l) if n_in else None
-        up = _finite(cons.u) if n_in else None
-        lb, ub = _finite(cons.lb), _finite(cons.ub)
+        lo = cons.l if n_in else None
+        up = cons.u if n_in else None
+        lb, ub = cons.lb, cons.ub
         first = qp is None
         if first:
             qp = self._new(n, n_eq, n_in, box)
@@ -126,6 +122,8 @@ class QpsolversBackend(Backend):
 
     def solve(self, level, H, g, E, e, cons):
         G = h = None
+        if E is not None and E.shape[0] == 0:
+            E = None
         if cons.n_in:
             rows, rhs = [], []
             up, lo = cons.u, cons.l
@@ -138,8 +136,8 @@ class QpsolversBackend(Backend):
                 rhs.append(-lo[kl])
             if rows:
                 G, h = np.vstack(rows), np.concatenate(rhs)
-        A = E if E.shape[0] else None
-        b = e if E.shape[0] else None
+        A = E
+        b = e if E is not None else None
         x0 = self._x0.get(level)
         if self._sparse:
             from scipy import sparse

@@ -28,33 +28,78 @@ definite; it is tiny, so the levels stay strict (its bias is ``ε/σ²`` for a
 task singular value ``σ``).
 
 Minimum norm: directions that no level fixes are settled by a last,
-well-conditioned stage ``min 1/2 |x* + Z z|^2`` under the hard constraints
-(``min_norm="auto"`` runs it when such directions are left; ``"always"``,
-``"never"``).  On the paper's two-level stack with no active limit the result
+well-conditioned stage ``min 1/2 |x* + Z z|^2`` under the hard constraints.
+``min_norm="auto"`` runs it when the last level has fewer rows than the
+directions the levels above left free (so some direction is certainly left):
+rank-deficient rows beyond that are left to ``ε``.  ``"always"`` checks the
+rank every tick; ``"never"`` skips the stage.  On the paper's two-level stack with no active limit the result
 is exactly (A28) at β = 0 and β = 1.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgesdd as _dgesdd
 
 from wbc.errors import NoSolutionFound
 from wbc.qp.backends import Backend, make_backend
 
 
-@dataclass
 class Level:
-    """One priority level: rows ``A x ≈ b`` with row weights ``w >= 0``."""
+    """One priority level: blocks of rows ``A x ≈ b`` with weights ``w > 0``.
 
-    A: np.ndarray
-    b: np.ndarray
-    w: np.ndarray
+    ``Level(A, b, w)`` is one block (``w`` a scalar or one weight per row; rows
+    of weight 0 are dropped); ``Level(parts=[(A, b, w, G), ...])`` several, as
+    the stack builds them every tick without stacking (every ``w`` must then be
+    > 0: leave out rows that do not count).  ``G`` is ``A^T A`` when the caller
+    has it (a constant Jacobian), else None.
+    """
+
+    __slots__ = ("parts", "null_space")
+
+    def __init__(self, A: np.ndarray | None = None, b: np.ndarray | None = None,
+                 w: float | np.ndarray = 1.0,
+                 parts: list[tuple[np.ndarray, np.ndarray, float | np.ndarray,
+                                   np.ndarray | None]] | None = None
+                 ) -> None:
+        #: orthonormal basis of the null space of this level's rows, when the caller
+        #: already has it (used only for the first level solved)
+        self.null_space: np.ndarray | None = None
+        if parts is not None:
+            self.parts = parts
+            return
+        self.parts = []
+        if A is None or b is None or A.shape[0] == 0:
+            return
+        if np.ndim(w):
+            keep = np.asarray(w) > 0.0
+            if not keep.all():
+                A, b, w = A[keep], b[keep], np.asarray(w)[keep]
+            if A.shape[0] == 0:
+                return
+        elif not w > 0:
+            return
+        self.parts = [(A, b, w, None)]
 
     @property
-    def active(self) -> np.ndarray:
-        return self.w > 0.0
+    def rows(self) -> int:
+        return sum(p[0].shape[0] for p in self.parts)
+
+    @property
+    def A(self) -> np.ndarray:
+        return np.vstack([p[0] for p in self.parts]) if self.parts else np.zeros((0, 0))
+
+    @property
+    def b(self) -> np.ndarray:
+        return np.concatenate([p[1] for p in self.parts]) if self.parts else np.zeros(0)
+
+    @property
+    def w(self) -> np.ndarray:
+        return (np.concatenate([np.broadcast_to(p[2], (p[0].shape[0],)) for p in self.parts])
+                if self.parts else np.zeros(0))
 
 
 @dataclass
@@ -66,6 +111,8 @@ class Constraints:
     C: np.ndarray | None = None
     l: np.ndarray | None = None
     u: np.ndarray | None = None
+    #: the caller has checked ``lb <= ub`` (the solver then skips that check)
+    checked: bool = False
 
     @property
     def n_in(self) -> int:
@@ -74,7 +121,8 @@ class Constraints:
 
 @dataclass
 class SolveInfo:
-    """Per-level diagnostics of the last solve."""
+    """Diagnostics of the last solve (iterations and residuals only with
+    ``HierarchicalSolver.diagnostics``)."""
 
     iterations: list[int] = field(default_factory=list)
     residuals: list[float] = field(default_factory=list)   # weighted |A x - b| per level
@@ -111,21 +159,23 @@ class HierarchicalSolver:
         self.backend_name = backend
         self.backend: Backend = make_backend(backend, n, **settings)
         self.info = SolveInfo()
-        self._eye = np.eye(n)
+        #: record per-level iterations and residuals in :attr:`info` (costs a little)
+        self.diagnostics = False
+        self._eps_eye = self.regularization * np.eye(n)
+        self._no_eq = np.zeros((0, n))
+        self._no_e = np.zeros(0)
 
     def _subproblem(self, k: int, H: np.ndarray, g: np.ndarray, x: np.ndarray, Z: np.ndarray,
                     cons: Constraints) -> np.ndarray:
         """Solve ``min 1/2 z^T H z + g^T z`` s.t. the hard constraints on ``x + Z z``."""
         m = Z.shape[1]
-        rows = [Z]
-        lo = [cons.lb - x]
-        up = [cons.ub - x]
         if cons.n_in:
-            rows.append(cons.C @ Z)
+            R = np.vstack([Z, cons.C @ Z])
             Cx = cons.C @ x
-            lo.append(cons.l - Cx)
-            up.append(cons.u - Cx)
-        R, lo_, up_ = np.vstack(rows), np.concatenate(lo), np.concatenate(up)
+            lo_ = np.concatenate([cons.lb - x, cons.l - Cx])
+            up_ = np.concatenate([cons.ub - x, cons.u - Cx])
+        else:
+            R, lo_, up_ = Z, cons.lb - x, cons.ub - x
         if m == 1:
             return np.array([_interval_qp(H[0, 0], g[0], R[:, 0], lo_, up_)])
         sub = Constraints(None, None, R, lo_, up_)
@@ -142,56 +192,89 @@ class HierarchicalSolver:
             return np.zeros(m)
 
     def solve(self, levels: list[Level], cons: Constraints) -> np.ndarray:
-        """Solve the stack; raise :class:`NoSolutionFound` if a level fails."""
+        """Solve the stack; raise :class:`NoSolutionFound` if the first level fails.
+
+        ``cons.lb`` / ``cons.ub`` may be infinite where a variable is unbounded.
+        """
         n = self.n
         lb, ub = cons.lb, cons.ub
-        bad = np.flatnonzero(lb > ub + 1e-12)
-        if bad.size:
+        # proxsuite does not report crossed bounds (it returns a point between them)
+        if not cons.checked and (lb > ub).any():
+            bad = np.flatnonzero(lb > ub)
             raise NoSolutionFound(
                 f"hard bounds conflict on variable(s) {bad.tolist()}: "
                 f"lb={lb[bad].tolist()} > ub={ub[bad].tolist()}", level=0, status="infeasible")
-        self.info = SolveInfo()
+        info = self.info
+        if info.skipped or info.iterations:
+            info = self.info = SolveInfo()
         x: np.ndarray | None = None
-        Z = self._eye
+        Z: np.ndarray | None = None          # None: the whole space (identity)
+        free = n                             # dimension of the space left to lower levels
         eps = self.regularization
         last = len(levels) - 1
         for k, lev in enumerate(levels):
-            act = lev.active
-            if (not act.any() and k != last) or Z.shape[1] == 0:
-                self.info.iterations.append(0)
-                self.info.residuals.append(0.0)
+            parts = lev.parts
+            if not parts or free == 0:
                 continue
-            A, b, w = lev.A[act], lev.b[act], lev.w[act]
-            if x is None:
-                Aw = A.T * w
-                x = self.backend.solve(k, Aw @ A + eps * self._eye, -(Aw @ b), np.zeros((0, n)),
-                                       np.zeros(0), cons)
-                AZ = A
+            rows = 0
+            if Z is None:
+                H = self._eps_eye.copy()
+                g = np.zeros(n)
+                for A, b, w, G in parts:
+                    unit = type(w) is float and w == 1.0
+                    if G is not None:            # A^T A given (constant Jacobian)
+                        H += G if unit else w * G
+                        g -= A.T @ (b if unit else w * b)
+                    elif unit:                   # the common unweighted block
+                        H += A.T @ A
+                        g -= A.T @ b
+                    else:
+                        Aw = A.T * w
+                        H += Aw @ A
+                        g -= Aw @ b
+                    rows += A.shape[0]
+                x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
+                AZs = [p[0] for p in parts]
             else:
-                AZ = A @ Z
-                Aw = AZ.T * w
-                H = Aw @ AZ + eps * np.eye(Z.shape[1])
-                g = -(Aw @ (b - A @ x)) + eps * (Z.T @ x)
+                H = eps * np.eye(free)
+                g = eps * (Z.T @ x)
+                AZs = []
+                for A, b, w, _ in parts:
+                    AZ = A @ Z
+                    Aw = AZ.T * w
+                    H += Aw @ AZ
+                    g -= Aw @ (b - A @ x)
+                    AZs.append(AZ)
+                    rows += A.shape[0]
                 x = x + Z @ self._subproblem(k, H, g, x, Z, cons)
-            if not np.all(np.isfinite(x)):
+            # the next levels start from a point exactly inside the box
+            np.minimum(np.maximum(x, lb, out=x), ub, out=x)
+            if not math.isfinite(x.sum()):
                 raise NoSolutionFound(f"level {k}: the solver returned a non-finite solution",
                                       level=k, status="nan")
-            # the next levels start from a point exactly inside the box
-            np.clip(x, lb, ub, out=x)
-            self.info.iterations.append(self.backend.last_iterations)
-            r = A @ x - b
-            self.info.residuals.append(float(np.sqrt(np.sum(w * r * r))))
-            if AZ.shape[0]:
-                Z = Z @ _null_space(AZ, self.rank_tol)
+            if self.diagnostics:
+                info.iterations.append(self.backend.last_iterations)
+                info.residuals.append(float(np.sqrt(sum(
+                    np.sum(w * (A @ x - b) ** 2) for A, b, w, _ in parts))))
+            # the space left free: needed by the levels below, and by the last
+            # stage when fewer rows than free directions were given
+            if k != last or (self.min_norm == "auto" and rows < free) or self.min_norm == "always":
+                M = AZs[0] if len(AZs) == 1 else np.vstack(AZs)
+                N = lev.null_space if (Z is None and lev.null_space is not None) \
+                    else null_space(M, self.rank_tol)
+                Z = N if Z is None else Z @ N
+                free = Z.shape[1]
+            else:
+                free = 0
         if x is None:
-            x = np.clip(np.zeros(n), lb, ub)
-        if Z.shape[1] and (self.min_norm == "always" or self.min_norm == "auto"):
-            m = Z.shape[1]
-            x = x + Z @ self._subproblem(len(levels), np.eye(m), Z.T @ x, x, Z, cons)
-            if not np.all(np.isfinite(x)):
+            x = np.minimum(np.maximum(np.zeros(n), lb), ub)
+            Z, free = np.eye(n), n
+        if free and self.min_norm != "never":
+            x = x + Z @ self._subproblem(len(levels), np.eye(free), Z.T @ x, x, Z, cons)
+            if not np.isfinite(x).all():
                 raise NoSolutionFound("minimum-norm stage: non-finite solution",
                                       level=len(levels), status="nan")
-            np.clip(x, lb, ub, out=x)
+            np.minimum(np.maximum(x, lb, out=x), ub, out=x)
         return x
 
 
@@ -215,8 +298,16 @@ def _interval_qp(h: float, g: float, r: np.ndarray, lo: np.ndarray, up: np.ndarr
     return float(np.clip(-g / h, zlo, zhi))
 
 
-def _null_space(M: np.ndarray, rank_tol: float) -> np.ndarray:
-    """Orthonormal basis (cols, k) of the null space of ``M`` (relative SVD threshold)."""
-    _, s, Vt = np.linalg.svd(M, full_matrices=True)
+def null_space(M: np.ndarray, rank_tol: float = 1e-9) -> np.ndarray:
+    """Orthonormal basis (cols, k) of the null space of ``M`` (relative SVD threshold).
+
+    LAPACK's ``dgesdd`` straight from scipy: half the call overhead of
+    ``np.linalg.svd`` on the 6 x 7 matrices of a tick.
+    """
+    if M.shape[0] == 0:
+        return np.eye(M.shape[1])
+    _, s, Vt, info = _dgesdd(M)
+    if info != 0:  # pragma: no cover - LAPACK did not converge
+        _, s, Vt = np.linalg.svd(M, full_matrices=True)
     rank = int(np.sum(s > rank_tol * s[0])) if len(s) and s[0] > 0 else 0
     return Vt[rank:].T

@@ -53,6 +53,11 @@ class CapsuleModel:
         self.radius = radius          # (C,)
         self.link_names = list(dict.fromkeys(links))
         self.capsule_link = np.array([self.link_names.index(n) for n in links], dtype=int)
+        # capsules sorted by link, for per-link reductions
+        self._order = np.argsort(self.capsule_link, kind="stable")
+        counts = np.bincount(self.capsule_link, minlength=len(self.link_names))
+        self._starts = np.r_[0, np.cumsum(counts)[:-1]]
+        self._fids = [int(f) for f in frame_ids]
 
     @classmethod
     def from_config(cls, robot: RobotModel, links: Mapping[str, Sequence[Capsule]]) -> CapsuleModel:
@@ -74,13 +79,15 @@ class CapsuleModel:
     def world_segments(self) -> tuple[np.ndarray, np.ndarray]:
         """World endpoints ``(A, B)``, each (C, 3), at the last ``robot.update``."""
         oMf = self.robot.data.oMf
-        A = np.empty((len(self), 3))
-        B = np.empty((len(self), 3))
-        for i, fid in enumerate(self.frame_ids):
-            M = oMf[int(fid)]
-            R, t = M.rotation, M.translation
-            A[i] = R @ self.a_local[i] + t
-            B[i] = R @ self.b_local[i] + t
+        C = len(self)
+        R = np.empty((C, 3, 3))
+        t = np.empty((C, 3))
+        for i, fid in enumerate(self._fids):
+            M = oMf[fid]
+            R[i] = M.rotation
+            t[i] = M.translation
+        A = np.einsum("cij,cj->ci", R, self.a_local) + t
+        B = np.einsum("cij,cj->ci", R, self.b_local) + t
         return A, B
 
     def distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,11 +111,12 @@ class CapsuleModel:
         j = np.argmin(d, axis=1)                       # nearest point per capsule
         dc = d[np.arange(len(self)), j]
         if per == "link":
-            keep = []
-            for k in range(len(self.link_names)):
-                idx = np.flatnonzero(self.capsule_link == k)
-                keep.append(idx[np.argmin(dc[idx])])
-            cand = np.array(keep, dtype=int)
+            # per link, the capsule with the smallest distance
+            o = self._order
+            dmin = np.minimum.reduceat(dc[o], self._starts)
+            is_min = dc[o] <= np.repeat(dmin, np.diff(np.r_[self._starts, len(o)]))
+            first = np.minimum.reduceat(np.where(is_min, np.arange(len(o)), len(o)), self._starts)
+            cand = o[first]
         elif per == "capsule":
             cand = np.arange(len(self))
         else:

@@ -9,6 +9,7 @@ quantities are SI (m, rad, s) and, unless said otherwise, in the world frame
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -174,6 +175,24 @@ class RobotModel:
         J = pin.getFrameJacobian(self.model, self.data, frame_id, LWA)
         r = p_world - self.data.oMf[frame_id].translation
         return J[:3] - _skew(r) @ J[3:]
+
+    def points_jacobian(self, frame_ids: Sequence[int], p_world: np.ndarray) -> np.ndarray:
+        """Batched :meth:`point_jacobian`: (P, 3, nv) for P points (P, 3) (m, world)."""
+        model, data = self.model, self.data
+        P = len(frame_ids)
+        J = np.empty((P, 6, self.nv))
+        o = np.empty((P, 3))
+        for i, fid in enumerate(frame_ids):
+            J[i] = pin.getFrameJacobian(model, data, fid, LWA)
+            o[i] = data.oMf[fid].translation
+        r = (p_world - o)[:, :, None]                       # (P, 3, 1)
+        Jv, Jw = J[:, :3], J[:, 3:]
+        # J_p = J_v - r x J_ω, column by column
+        out = Jv.copy()
+        out[:, 0] -= r[:, 1] * Jw[:, 2] - r[:, 2] * Jw[:, 1]
+        out[:, 1] -= r[:, 2] * Jw[:, 0] - r[:, 0] * Jw[:, 2]
+        out[:, 2] -= r[:, 0] * Jw[:, 1] - r[:, 1] * Jw[:, 0]
+        return out
 
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):

@@ -32,12 +32,41 @@ class TickContext:
     pairs: list[ClosestPair] = field(default_factory=list)
     beta: float = 1.0
     higher_jacobian: np.ndarray | None = None
+    #: relative singular-value threshold of :meth:`higher_null_space`
+    rank_tol: float = 1e-9
+    _null: np.ndarray | None = field(default=None, repr=False)
+
+    def set_higher(self, J: np.ndarray | None) -> None:
+        """Set the stacked Jacobian of the levels above (drops the cached null space)."""
+        self.higher_jacobian = J
+        self._null = None
+
+    def higher_null_space(self) -> np.ndarray:
+        """Orthonormal basis (nv, k) of the null space of ``higher_jacobian``
+        (computed once per level and cached; the identity without one)."""
+        if self._null is None:
+            from wbc.qp.hierarchy import null_space
+
+            J = self.higher_jacobian
+            self._null = np.eye(J.shape[1] if J is not None else self.nv) if J is None \
+                or J.shape[0] == 0 else null_space(J, self.rank_tol)
+        return self._null
+
+    @property
+    def nv(self) -> int:
+        if self.higher_jacobian is None:
+            raise ValueError("higher_null_space() without a higher Jacobian needs nv")
+        return self.higher_jacobian.shape[1]
 
 
 class Task(ABC):
     """Base class of a task: ``compute_error``, ``compute_jacobian``, ``compute_rows``."""
 
     name: str = "task"
+    #: per-row cost weights multiplying the task's weight, or None (all 1)
+    row_weight: np.ndarray | None = None
+    #: ``J^T J`` for a task whose Jacobian is constant (saves a product per tick)
+    gram: np.ndarray | None = None
 
     @abstractmethod
     def compute_error(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:

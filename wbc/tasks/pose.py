@@ -11,7 +11,9 @@ Exact derivatives: with ``M = oMe^-1 oMd`` and the EE body twist ``ν_e = J_loca
 ``e' = Jlog6(M) ν_d - Jlog6(M) Ad(M^-1) J_local q'``, so the task Jacobian is
 ``J = Jlog6(M) Ad(M^-1) J_local`` (6 x nv) and the feed-forward is
 ``Jlog6(M) ν_d``, ``ν_d`` the target's body twist (its world-aligned linear and
-angular velocity rotated into the target frame).
+angular velocity rotated into the target frame).  Computed as
+``J = Jlog6(M^-1) J_local``, by the identity ``Jr^-1(ξ) Ad(exp(-ξ)) = Jr^-1(-ξ)``
+of the SE(3) log (one product and no adjoint), with ``e = -log6(M^-1)``.
 """
 
 from __future__ import annotations
@@ -38,60 +40,68 @@ class PoseTask(Task):
         self.frame = frame
         self.frame_id = robot.frame_id(frame)
         self.gain = np.broadcast_to(np.asarray(gain, dtype=float), (6,)).copy()
-        self.row_weight = np.broadcast_to(np.asarray(weight, dtype=float), (6,)).copy()
+        rw = np.broadcast_to(np.asarray(weight, dtype=float), (6,)).copy()
+        #: per-row cost weights, or None when all are 1
+        self.row_weight = None if np.all(rw == 1.0) else rw
         #: oMd without offset (world); None holds the pose found at the first tick
         self.target: pin.SE3 | None = None
+        self._desired: pin.SE3 | None = None   # cache of x^_d
         self.target_velocity = np.zeros(6)             # [v; ω] world-aligned (m/s, rad/s)
         self.offset = np.zeros(3)                      # Δx, world frame (m)
+        self._moving = False
         self._M: pin.SE3 | None = None
 
     def set_target(self, pose: pin.SE3, velocity: np.ndarray | None = None) -> None:
         """Target pose ``x_d`` (world) and its velocity ``x'_d`` ([v; ω], world-aligned)."""
         self.target = pin.SE3(pose)
+        self._desired = None
         if velocity is not None:
             self.target_velocity[:] = velocity
+            self._moving = bool(np.any(self.target_velocity))
         else:
             self.target_velocity[:] = 0.0
+            self._moving = False
 
     def set_offset(self, offset: np.ndarray) -> None:
         """Admittance offset ``Δx`` (world frame, m), added to the target translation."""
         self.offset[:] = offset
+        self._desired = None
 
     def desired_pose(self, robot: RobotModel | None = None) -> pin.SE3:
         """``x^_d = x_d + Δx`` (world).  Without a target yet, the current pose
         (read from ``robot``) becomes the target."""
-        if self.target is None:
-            if robot is None:
-                raise RuntimeError("pose task has no target yet")
-            self.target = pin.SE3(robot.data.oMf[self.frame_id])
-        return pin.SE3(self.target.rotation, self.target.translation + self.offset)
+        if self._desired is None:
+            if self.target is None:
+                if robot is None:
+                    raise RuntimeError("pose task has no target yet")
+                self.target = pin.SE3(robot.data.oMf[self.frame_id])
+            self._desired = pin.SE3(self.target.rotation, self.target.translation + self.offset)
+        return self._desired
 
-    def _relative(self, robot: RobotModel) -> pin.SE3:
-        return robot.data.oMf[self.frame_id].actInv(self.desired_pose(robot))
+    def _inverse_relative(self, robot: RobotModel) -> pin.SE3:
+        """``M^-1 = oMd^-1 oMe`` (the EE pose in the desired frame)."""
+        return self.desired_pose(robot).actInv(robot.data.oMf[self.frame_id])
 
     def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
         """``e_x = log6(oMe^-1 x^_d)`` (EE frame; m and rad)."""
-        return pin.log6(self._relative(robot)).vector
+        return -pin.log6(self._inverse_relative(robot)).vector
 
     def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``Jlog6(M) Ad(M^-1) J_local`` (6 x nv), ``M = oMe^-1 x^_d``."""
-        M = self._relative(robot)
+        """``Jlog6(M) Ad(M^-1) J_local = Jlog6(M^-1) J_local`` (6 x nv)."""
         J = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
-        return pin.Jlog6(M) @ (M.inverse().action @ J)
+        return pin.Jlog6(self._inverse_relative(robot)) @ J
 
     def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
         """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e e_x``."""
         Md = self.desired_pose(robot)
-        M = robot.data.oMf[self.frame_id].actInv(Md)
-        e = pin.log6(M).vector
-        Jlog = pin.Jlog6(M)
-        Jl = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
-        A = Jlog @ (M.inverse().action @ Jl)
-        b = self.gain * e
-        if self.target_velocity.any():
+        Mi = Md.actInv(robot.data.oMf[self.frame_id])          # M^-1 = oMd^-1 oMe
+        A = pin.Jlog6(Mi) @ pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
+        b = self.gain * pin.log6(Mi).vector
+        b *= -1.0                                               # e = log6(M) = -log6(M^-1)
+        if self._moving:
             # target body twist: rotate the world-aligned [v; ω] into the target frame
             Rt = Md.rotation.T
             nu = np.concatenate([Rt @ self.target_velocity[:3], Rt @ self.target_velocity[3:]])
-            b = b + Jlog @ nu
+            b += pin.Jlog6(Mi.inverse()) @ nu
         return A, b

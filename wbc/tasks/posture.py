@@ -39,6 +39,8 @@ class PostureTask(Task):
                           else robot.q_ref[self.index].copy())
         self._S = np.zeros((len(names), robot.nv))
         self._S[np.arange(len(names)), self.index] = 1.0
+        #: ``J_r^T J_r``: the Jacobian is constant, so is its Gram matrix
+        self.gram = self._S.T @ self._S
 
     def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
         """``Δθ_r = θ_ref - θ`` (rad) of the task's joints."""

@@ -43,11 +43,9 @@ def repulsion_speed(L: float | np.ndarray, L_min: float, L_max: float, v_max: fl
 
 def null_space_basis(J: np.ndarray | None, nv: int, tol: float = 1e-9) -> np.ndarray:
     """Orthonormal basis (nv, k) of the null space of ``J`` (identity if ``J`` is None)."""
-    if J is None or J.shape[0] == 0:
-        return np.eye(nv)
-    _, s, Vt = np.linalg.svd(J, full_matrices=True)
-    rank = int(np.sum(s > tol * max(1.0, s[0] if len(s) else 0.0)))
-    return Vt[rank:].T
+    from wbc.qp.hierarchy import null_space
+
+    return np.eye(nv) if J is None or J.shape[0] == 0 else null_space(J, tol)
 
 
 class RepulsionTask(Task):
@@ -97,30 +95,46 @@ class RepulsionTask(Task):
         return np.vstack(out) if out else np.zeros((0, self.nv))
 
     def compute_rows(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
-        """(A19) 3-D rows, or (A21) scalar rows, per active pair."""
+        """(A19) 3-D rows, or (A21) scalar rows, per active pair (batched over pairs)."""
         pairs = self.active_pairs(ctx)
         self.last = []
         if not pairs:
             return np.zeros((0, self.nv)), np.zeros(0)
-        Z = null_space_basis(ctx.higher_jacobian, self.nv) if self.mode == "auto" else None
+        if len(pairs) <= 3:   # below that, one call per point is cheaper than the batch
+            J = np.array([robot.point_jacobian(p.frame_id, p.p_robot) for p in pairs])
+        else:
+            J = robot.points_jacobian([p.frame_id for p in pairs],
+                                      np.array([p.p_robot for p in pairs]))   # (P, 3, nv)
+        n = np.array([p.normal for p in pairs])                              # (P, 3)
+        speed = repulsion_speed(np.array([p.distance for p in pairs]), self.L_min, self.L_max,
+                                self.v_max)
+        if self.mode == "auto":
+            Z = ctx.higher_null_space() if ctx.higher_jacobian is not None else None
+            rank = _ranks(J if Z is None else J @ Z, self.rank_threshold)
+            three = rank >= 3
+        else:
+            rank = np.full(len(pairs), -1)
+            three = np.full(len(pairs), self.mode == "3d")
+        scalar_rows = (n[0] @ J[0])[None] if len(pairs) == 1 else np.einsum("pi,pij->pj", n, J)
+        self.last = [(p, int(r), 3 if t else 1) for p, r, t in zip(pairs, rank, three, strict=True)]
+        if not three.any():
+            return scalar_rows, speed
         rows, rhs = [], []
-        for p in pairs:
-            Jo = robot.point_jacobian(p.frame_id, p.p_robot)
-            s = self.speed(p.distance)
-            if self.mode == "auto":
-                JZ = Jo @ Z
-                sv = np.linalg.svd(JZ, compute_uv=False) if JZ.size else np.zeros(0)
-                rank = int(np.sum(sv > self.rank_threshold))
-                three = rank >= 3
+        for i in range(len(pairs)):
+            if three[i]:
+                rows.append(J[i])
+                rhs.append(speed[i] * n[i])
             else:
-                rank = -1
-                three = self.mode == "3d"
-            if three:
-                rows.append(Jo)
-                rhs.append(s * p.normal)
-                self.last.append((p, rank, 3))
-            else:
-                rows.append((p.normal @ Jo)[None, :])
-                rhs.append(np.array([s]))
-                self.last.append((p, rank, 1))
+                rows.append(scalar_rows[i:i + 1])
+                rhs.append(speed[i:i + 1])
         return np.vstack(rows), np.concatenate(rhs)
+
+
+def _ranks(JZ: np.ndarray, threshold: float) -> np.ndarray:
+    """Number of singular values above ``threshold`` of each (3, k) matrix in (P, 3, k)."""
+    k = JZ.shape[2]
+    if k == 0:
+        return np.zeros(JZ.shape[0], dtype=int)
+    if k == 1:   # one free direction: the singular value is the column norm
+        return (np.sqrt(np.einsum("pi,pi->p", JZ[:, :, 0], JZ[:, :, 0])) > threshold).astype(int)
+    return np.sum(np.linalg.svd(JZ, compute_uv=False) > threshold, axis=1)
