@@ -44,7 +44,7 @@ def arguments(add: Callable[[argparse.ArgumentParser], None]):
 # --------------------------------------------------------------------------- run
 def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stack", default=None, help="task stack YAML (default: tasks/avoid.yaml)")
-    p.add_argument("--duration", type=float, default=6.0, help="seconds of simulated time")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds of simulated time")
     p.add_argument("--out", default="out/run", help="output folder for logs and figures")
 
 
@@ -76,7 +76,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise WbcError(f"unknown bench section(s) {unknown}; known: {sorted(bench.SECTIONS)}")
     missing = [n for n in names if n not in bench.available()]
     if missing:
-        raise WbcError(f"bench section(s) {missing} are not built yet; available: {bench.available()}")
+        raise WbcError(f"bench section(s) {missing} are not built yet; "
+                       f"available: {bench.available()}")
     results = {}
     for name in names:
         if args.json:

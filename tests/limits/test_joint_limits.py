@@ -97,8 +97,8 @@ def test_velocity_damper_limits_the_approach_speed(baxter):
 def test_velocity_damper_in_a_stack_stops_the_approach(baxter):
     """A pose target that drags the elbow into an obstacle: with the damper the
     distance never drops below L_s."""
-    from wbc.stack import Stack, WeightedTask
     from wbc.qp import HierarchicalSolver
+    from wbc.stack import Stack, WeightedTask
     from wbc.tasks import PoseTask
 
     q = baxter.neutral()

@@ -49,8 +49,8 @@ def test_segment_point_distance_matches_dense_sampling():
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 10_000))
 def test_closest_pair_is_the_minimum_over_points_and_capsules(seed):
-    from wbc.robot import load_robot
     from tests.conftest import ROOT
+    from wbc.robot import load_robot
 
     robot = _robot_cache.get("r") or _robot_cache.setdefault(
         "r", load_robot(ROOT / "robots" / "baxter.yaml"))

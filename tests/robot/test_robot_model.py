@@ -82,8 +82,8 @@ def _panda_yaml(tmp_path):
 def test_a_second_robot_runs_the_same_stack(tmp_path):
     """Nothing about Baxter is hard-coded: a Panda from a YAML written here runs the
     paper's two-level stack and tracks a moved target."""
-    from wbc.stack import build_stack
     from wbc.config.stack import StackConfig
+    from wbc.stack import build_stack
 
     robot = load_robot(_panda_yaml(tmp_path))
     assert robot.nv == 7 and robot.config.ee_frame == "panda_hand"

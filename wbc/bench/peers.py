@@ -94,7 +94,8 @@ def run_pink(n_ticks: int = 6000, warmup: int = WARMUP, solver: str = "daqp",
     model = arm_model()
     data = model.createData()
     configuration = pink.Configuration(model, data, Q0)
-    ee_task = FrameTask(EE, position_cost=1.0, orientation_cost=1.0)   # floats: pink asserts on ints
+    # floats: pink asserts on ints
+    ee_task = FrameTask(EE, position_cost=1.0, orientation_cost=1.0)
     posture_task = PostureTask(cost=POSTURE_COST)
     posture_task.set_target(Q0)
     tasks = [ee_task, posture_task]
@@ -120,7 +121,9 @@ def run_pink(n_ticks: int = 6000, warmup: int = WARMUP, solver: str = "daqp",
             if k >= warmup:
                 times.append(t1 - t0)
             e = _pose_err(configuration.data.oMf[fid], T)
-            pos.append(e[0]); rot.append(e[1]); lag.append(lag_k)
+            pos.append(e[0])
+            rot.append(e[1])
+            lag.append(lag_k)
     finally:
         gc.enable()
     return _summary(f"pink {pink.__version__} ({solver})", times, np.array(pos), np.array(rot),
@@ -137,7 +140,9 @@ def _placo_urdf(mode: str) -> str:
     if mode == "fixed":
         def fix(m):
             name = m.group(1)
-            return m.group(0) if name in ARM else re.sub(r'type="[a-z]+"', 'type="fixed"', m.group(0), count=1)
+            if name in ARM:
+                return m.group(0)
+            return re.sub(r'type="[a-z]+"', 'type="fixed"', m.group(0), count=1)
         txt = re.sub(r'<joint\s+name="([^"]+)"[^>]*>', fix, txt)
     return txt
 
@@ -155,7 +160,7 @@ def run_placo(n_ticks: int = 6000, warmup: int = WARMUP, mode: str = "fixed",
     import placo
 
     robot = placo.RobotWrapper(urdf_path(), placo.Flags.ignore_collisions, _placo_urdf(mode))
-    for name, v in zip(ARM, Q0):
+    for name, v in zip(ARM, Q0, strict=True):
         robot.set_joint(name, float(v))
     robot.update_kinematics()
     solver = placo.KinematicsSolver(robot)
@@ -171,7 +176,7 @@ def run_placo(n_ticks: int = 6000, warmup: int = WARMUP, mode: str = "fixed",
     frame_task = solver.add_frame_task(EE, T0.homogeneous)
     frame_task.configure("ee", "soft", 1.0, 1.0)
     posture = solver.add_joints_task()
-    posture.set_joints({n: float(v) for n, v in zip(ARM, Q0)})
+    posture.set_joints({n: float(v) for n, v in zip(ARM, Q0, strict=True)})
     # placo adds weight * |A x - b|^2: same as pink's cost^2
     posture.configure("posture", "soft", POSTURE_COST ** 2)
 
@@ -195,10 +200,13 @@ def run_placo(n_ticks: int = 6000, warmup: int = WARMUP, mode: str = "fixed",
             if k >= warmup:
                 times.append(t1 - t0)
             e = _pose_err(pin.SE3(robot.get_T_world_frame(EE)), Ts[k])
-            pos.append(e[0]); rot.append(e[1]); lag.append(lag_k)
+            pos.append(e[0])
+            rot.append(e[1])
+            lag.append(lag_k)
     finally:
         gc.enable()
     q = np.array([robot.get_joint(n) for n in ARM])
-    return _summary(f"placo {importlib.metadata.version('placo')} (mode={mode}, nv={robot.model.nv})",
+    name = f"placo {importlib.metadata.version('placo')} (mode={mode}, nv={robot.model.nv})"
+    return _summary(name,
                     times, np.array(pos), np.array(rot), np.array(lag),
                     dict(q_final=q, n_variables=solver.problem.n_variables))

@@ -91,8 +91,9 @@ def _obstacles(robot, n_points: int) -> np.ndarray:
     caps = robot.capsules
     A, B = caps.world_segments()
     pts = []
-    order = ["right_lower_elbow", "right_upper_forearm", "right_upper_elbow", "right_lower_forearm",
-             "right_wrist", "right_lower_shoulder", "right_upper_shoulder", "right_gripper_base_link"]
+    order = ["right_lower_elbow", "right_upper_forearm", "right_upper_elbow",
+             "right_lower_forearm", "right_wrist", "right_lower_shoulder",
+             "right_upper_shoulder", "right_gripper_base_link"]
     for link in order[:n_points]:
         i = caps.links.index(link)
         mid = 0.5 * (A[i] + B[i])

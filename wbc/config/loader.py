@@ -23,7 +23,8 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(f"not valid YAML{where}: {getattr(exc, 'problem', exc)}", file=path) from None
+        problem = getattr(exc, "problem", exc)
+        raise ConfigError(f"not valid YAML{where}: {problem}", file=path) from None
     if not isinstance(data, dict):
         raise ConfigError("the top level must be a mapping of keys to values", file=path,
                           value=data, has_value=True)

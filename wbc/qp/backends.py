@@ -16,7 +16,6 @@ import numpy as np
 from wbc.errors import NoSolutionFound
 
 
-
 class Backend(ABC):
     name = "backend"
 

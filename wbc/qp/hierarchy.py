@@ -32,8 +32,8 @@ well-conditioned stage ``min 1/2 |x* + Z z|^2`` under the hard constraints.
 ``min_norm="auto"`` runs it when the last level has fewer rows than the
 directions the levels above left free (so some direction is certainly left):
 rank-deficient rows beyond that are left to ``ε``.  ``"always"`` checks the
-rank every tick; ``"never"`` skips the stage.  On the paper's two-level stack with no active limit the result
-is exactly (A28) at β = 0 and β = 1.
+rank every tick; ``"never"`` skips the stage.  On the paper's two-level
+stack with no active limit the result is exactly (A28) at β = 0 and β = 1.
 """
 
 from __future__ import annotations

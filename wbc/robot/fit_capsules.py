@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("robot", type=Path)
     ap.add_argument("--links", nargs="*", default=None, help="links to fit (default: all)")
-    ap.add_argument("--merge", nargs="*", default=[], help="child=parent: fit child's mesh into parent")
+    ap.add_argument("--merge", nargs="*", default=[],
+                    help="child=parent: fit child's mesh into parent")
     ap.add_argument("--max-capsules", type=int, default=2, help="capsules per link at most")
     args = ap.parse_args(argv)
     robot = load_robot(args.robot)

@@ -85,8 +85,8 @@ class RobotModel:
         self.ee_frame_id: int = self.model.getFrameId(config.ee_frame)
 
         self.recovery_indices = np.array(
-            [self._joint_idx(j, f"recovery_joints[{i}]") for i, j in enumerate(config.recovery_joints)],
-            dtype=int)
+            [self._joint_idx(j, f"recovery_joints[{i}]")
+             for i, j in enumerate(config.recovery_joints)], dtype=int)
         self.q_ref = 0.5 * (self.model.lowerPositionLimit + self.model.upperPositionLimit)
         for k, v in config.reference_posture.items():
             self.q_ref[self._joint_idx(k, f"reference_posture.{k}")] = v
@@ -126,9 +126,11 @@ class RobotModel:
         try:
             if src.package is not None:
                 root = package_root(src.package)
-                return resolve_package_file(src.package, src.path), [root / d for d in src.mesh_dirs]
+                urdf = resolve_package_file(src.package, src.path)
+                return urdf, [root / d for d in src.mesh_dirs]
         except ConfigError as exc:
-            raise ConfigError(exc.reason, file=self.source, field=exc.field, value=exc.value) from None
+            raise ConfigError(exc.reason, file=self.source, field=exc.field,
+                              value=exc.value) from None
         base = config.base_dir or Path.cwd()
         f = (base / src.file).resolve()
         if not f.is_file():
