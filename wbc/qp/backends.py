@@ -36,6 +36,10 @@ class ProxsuiteBackend(Backend):
     result every tick.  Box constraints use proxsuite's native box support."""
 
     name = "proxsuite"
+    #: eps_abs 1e-9: a level whose rows leave directions free has Hessian
+    #: eigenvalues of ``ε`` there, so a looser dual tolerance (1e-6: one
+    #: warm-started iteration a tick instead of two, ~5 µs less) lets the
+    #: solution drift by ~1e-4 rad/s in weakly conditioned directions.
     DEFAULTS = {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 200}
 
     def __init__(self, n: int, **settings: Any) -> None:
