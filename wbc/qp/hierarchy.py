@@ -236,7 +236,7 @@ class HierarchicalSolver:
                 x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
                 AZs = [p[0] for p in parts]
             else:
-                H = eps * np.eye(free)
+                H = np.full((1, 1), eps) if free == 1 else eps * np.eye(free)
                 g = eps * (Z.T @ x)
                 AZs = []
                 for A, b, w, _ in parts:
@@ -283,19 +283,24 @@ def _interval_qp(h: float, g: float, r: np.ndarray, lo: np.ndarray, up: np.ndarr
 
     A one-dimensional level (a 7-DOF arm under a full 6-D EE task leaves one
     null-space direction) is an interval: solved exactly, with no iterative
-    solver and none of its tolerance (``ε/σ²``-level accuracy instead of the
-    solver's ``eps_abs/σ²``).
+    solver and none of its tolerance.  A handful of rows: plain Python floats
+    are faster here than numpy's per-call overhead.
     """
-    zlo, zhi = -np.inf, np.inf
-    pos, neg = r > 1e-12, r < -1e-12
-    if pos.any():
-        zlo = max(zlo, float(np.max(lo[pos] / r[pos])))
-        zhi = min(zhi, float(np.min(up[pos] / r[pos])))
-    if neg.any():
-        zlo = max(zlo, float(np.max(up[neg] / r[neg])))
-        zhi = min(zhi, float(np.min(lo[neg] / r[neg])))
+    zlo, zhi = -math.inf, math.inf
+    for ri, li, ui in zip(r.tolist(), lo.tolist(), up.tolist(), strict=True):
+        if ri > 1e-12:
+            a, b = li / ri, ui / ri
+        elif ri < -1e-12:
+            a, b = ui / ri, li / ri
+        else:
+            continue
+        if a > zlo:
+            zlo = a
+        if b < zhi:
+            zhi = b
     zlo, zhi = min(zlo, 0.0), max(zhi, 0.0)   # z = 0 is feasible, up to rounding
-    return float(np.clip(-g / h, zlo, zhi))
+    z = -float(g) / float(h)
+    return zlo if z < zlo else (zhi if z > zhi else z)
 
 
 def null_space(M: np.ndarray, rank_tol: float = 1e-9) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
+import math
 
 from wbc.robot.capsules import ClosestPair
 
@@ -19,9 +19,10 @@ def beta(distance: float, L_min: float, L_max: float) -> float:
     """(A29) corrected: continuous, 0 at ``L_min`` and below, 1 at ``L_max`` and above."""
     if not L_max > L_min:
         raise ValueError(f"need L_max > L_min, got L_min={L_min}, L_max={L_max}")
-    if not np.isfinite(distance):
+    if not math.isfinite(distance):
         return 1.0
-    return float(np.clip((distance - L_min) / (L_max - L_min), 0.0, 1.0))
+    b = (distance - L_min) / (L_max - L_min)
+    return 0.0 if b < 0.0 else (1.0 if b > 1.0 else float(b))
 
 
 def beta_from_pairs(pairs: Sequence[ClosestPair], L_min: float, L_max: float) -> float:

@@ -61,6 +61,11 @@ class PoseTask(Task):
         else:
             self.target_velocity[:] = 0.0
             self._moving = False
+        if self._moving:
+            # the target's body twist: world-aligned [v; ω] rotated into the target frame
+            Rt = self.target.rotation.T
+            self._nu = np.concatenate([Rt @ self.target_velocity[:3],
+                                       Rt @ self.target_velocity[3:]])
 
     def set_offset(self, offset: np.ndarray) -> None:
         """Admittance offset ``Δx`` (world frame, m), added to the target translation."""
@@ -100,8 +105,5 @@ class PoseTask(Task):
         b = self.gain * pin.log6(Mi).vector
         b *= -1.0                                               # e = log6(M) = -log6(M^-1)
         if self._moving:
-            # target body twist: rotate the world-aligned [v; ω] into the target frame
-            Rt = Md.rotation.T
-            nu = np.concatenate([Rt @ self.target_velocity[:3], Rt @ self.target_velocity[3:]])
-            b += pin.Jlog6(Mi.inverse()) @ nu
+            b += pin.Jlog6(Mi.inverse()) @ self._nu
         return A, b

@@ -82,7 +82,9 @@ class RepulsionTask(Task):
                 and (self.links is None or p.link in self.links)]
 
     def speed(self, L: float) -> float:
-        return float(repulsion_speed(L, self.L_min, self.L_max, self.v_max))
+        """(A.3) repulsion speed at distance ``L`` (m/s); Python floats, per pair."""
+        h = (self.L_max - L) / (self.L_max - self.L_min)
+        return self.v_max * (0.0 if h < 0.0 else (1.0 if h > 1.0 else h))
 
     def compute_error(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
         """Desired repulsion velocity of each active pair, stacked: ``|x'_o| n`` (m/s)."""
@@ -106,8 +108,7 @@ class RepulsionTask(Task):
             J = robot.points_jacobian([p.frame_id for p in pairs],
                                       np.array([p.p_robot for p in pairs]))   # (P, 3, nv)
         n = np.array([p.normal for p in pairs])                              # (P, 3)
-        speed = repulsion_speed(np.array([p.distance for p in pairs]), self.L_min, self.L_max,
-                                self.v_max)
+        speed = np.array([self.speed(p.distance) for p in pairs])
         if self.mode == "auto":
             Z = ctx.higher_null_space() if ctx.higher_jacobian is not None else None
             rank = _ranks(J if Z is None else J @ Z, self.rank_threshold)
@@ -136,5 +137,6 @@ def _ranks(JZ: np.ndarray, threshold: float) -> np.ndarray:
     if k == 0:
         return np.zeros(JZ.shape[0], dtype=int)
     if k == 1:   # one free direction: the singular value is the column norm
-        return (np.sqrt(np.einsum("pi,pi->p", JZ[:, :, 0], JZ[:, :, 0])) > threshold).astype(int)
+        v = JZ[:, :, 0]
+        return (np.sqrt((v * v).sum(axis=1)) > threshold).astype(int)
     return np.sum(np.linalg.svd(JZ, compute_uv=False) > threshold, axis=1)
