@@ -1,0 +1,132 @@
+"""Admittance force control (A14-A15): sign, dynamics, sensor handling, bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbc.control import AdmittanceController, AdmittanceGains, ForceStatus
+
+F_D = np.array([0.0, 0.0, 20.0])
+
+
+def _run(ctrl, force_of_offset, T=3.0, dt=0.01, sensor_dt=0.02, F_d=F_D):
+    """Close the loop on a model environment: F_r = force_of_offset(Δx), sampled at 50 Hz."""
+    seq, t_next, out = 0, 0.0, []
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        if t >= t_next - 1e-12:
+            ctrl.observe(t, seq, force_of_offset(ctrl.offset))
+            seq += 1
+            t_next += sensor_dt
+        out.append(ctrl.step(t, dt, F_d)[2])
+    return np.array(out)
+
+
+def test_too_much_force_backs_off_too_little_closes_in():
+    for measured, sign in ((30.0, -1), (10.0, +1)):
+        c = AdmittanceController()
+        c.observe(0.0, 0, [0.0, 0.0, measured])
+        for k in range(10):
+            c.step(0.01 * k, 0.01, F_D)
+        assert np.sign(c.offset[2]) == sign
+        assert c.offset[0] == c.offset[1] == 0.0      # inactive axes stay still
+
+
+def test_closed_loop_force_settles_where_the_analytic_equilibrium_is():
+    """Box + hand as a spring: F_r = k (x0 + Δx).  Equilibrium of (A14):
+    0 = -K_p Δx - K_f (k (x0 + Δx) - F_d)  =>  Δx* = K_f (F_d - k x0) / (K_p + K_f k)."""
+    k, x0 = 2000.0, 0.012            # N/m; the DMP path squeezes 12 mm: 24 N
+    g = AdmittanceGains(K_p=[0, 0, 4.0], K_v=[0, 0, 25.0], K_f=[0, 0, 0.05])
+    c = AdmittanceController(g, filter_hz=20.0)
+    out = _run(c, lambda off: np.array([0.0, 0.0, k * (x0 + off[2])]), T=6.0)
+    expected = 0.05 * (20.0 - k * x0) / (4.0 + 0.05 * k)
+    assert out[-1] == pytest.approx(expected, rel=2e-3)
+    F_end = k * (x0 + out[-1])
+    assert abs(F_end - 20.0) < abs(k * x0 - 20.0) * 0.05   # error cut by 20x at least
+
+
+def test_step_response_matches_the_second_order_solution():
+    """Constant force error e: Δx(t) of Δx'' = -K_p Δx - K_v Δx' - K_f e from rest."""
+    Kp, Kv, Kf, e = 16.0, 10.0, 0.01, 5.0
+    g = AdmittanceGains(K_p=[0, 0, Kp], K_v=[0, 0, Kv], K_f=[0, 0, Kf])
+    c = AdmittanceController(g, max_offset=1.0)
+    dt = 0.001
+    c.observe(0.0, 0, F_D + [0, 0, e])
+    xs = []
+    for k in range(2000):
+        c._t_sample = k * dt          # a sensor that keeps up, same force
+        xs.append(c.step(k * dt, dt, F_D)[2])
+    t = (np.arange(2000) + 1) * dt
+    # roots of s^2 + Kv s + Kp: -2 and -8
+    x_inf = -Kf * e / Kp
+    r1, r2 = -2.0, -8.0
+    ref = x_inf * (1 - (r2 * np.exp(r1 * t) - r1 * np.exp(r2 * t)) / (r2 - r1))
+    np.testing.assert_allclose(xs, ref, atol=2e-3 * abs(x_inf))
+
+
+def test_samples_are_held_between_updates_and_filtered_once():
+    c = AdmittanceController(filter_hz=5.0)
+    assert c.observe(0.00, 0, [0, 0, 10.0])
+    assert not c.observe(0.01, 0, [0, 0, 99.0])      # same seq: the held sample
+    assert c.force[2] == 10.0
+    assert c.observe(0.02, 1, [0, 0, 20.0])
+    a = 1 - np.exp(-2 * np.pi * 5.0 * 0.02)
+    assert c.force[2] == pytest.approx(10.0 + a * 10.0)
+
+
+def test_stale_then_missing_sensor_holds_then_stops():
+    c = AdmittanceController(stale_after=0.1, stop_after=0.5)
+    assert c.step(0.0, 0.01, F_D)[2] == 0.0 and c.status is ForceStatus.NO_SAMPLE
+    c.observe(0.0, 0, [0, 0, 30.0])
+    for k in range(5):
+        c.step(0.01 * k, 0.01, F_D)
+    assert c.status is ForceStatus.OK
+    held = c.step(0.15, 0.01, F_D)
+    assert c.status is ForceStatus.STALE
+    np.testing.assert_array_equal(c.step(0.3, 0.01, F_D), held)   # held, not integrating
+    c.step(0.6, 0.01, F_D)
+    assert c.status is ForceStatus.STOP
+
+
+def test_non_finite_samples_are_never_used():
+    c = AdmittanceController()
+    c.observe(0.0, 0, [0, 0, 20.0])
+    assert not c.observe(0.02, 1, [0, 0, np.nan])
+    assert not c.observe(0.04, 2, [np.inf, 0, 0])
+    assert c.force[2] == 20.0
+    out = c.step(0.05, 0.01, F_D)
+    assert np.all(np.isfinite(out))
+
+
+def test_offset_is_bounded_without_wind_up():
+    c = AdmittanceController(max_offset=0.01)
+    c.observe(0.0, 0, [0, 0, 200.0])                 # far too much force: back off hard
+    t = 0.0
+    for k in range(300):
+        t = 0.01 * k
+        c._t_sample = t
+        c.step(t, 0.01, F_D)
+    assert c.offset[2] == pytest.approx(-0.01) and c.saturated[2]
+    # the error reverses: the offset leaves the bound at once (no stored wind-up)
+    c.observe(t, 1, [0, 0, 0.0])
+    c.force[:] = [0, 0, 0.0]
+    c._t_sample = t + 0.01
+    c.step(t + 0.01, 0.01, F_D)
+    c._t_sample = t + 0.02
+    c.step(t + 0.02, 0.01, F_D)
+    assert c.offset[2] > -0.01
+
+
+def test_world_offset_rotates_the_squeeze_axis():
+    c = AdmittanceController()
+    c.offset[:] = [0, 0, 0.004]
+    R = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])   # z_force -> x_world
+    np.testing.assert_allclose(c.world_offset(R), [0.004, 0, 0])
+
+
+def test_bad_gains_and_settings_are_clear_errors():
+    with pytest.raises(ValueError, match="K_v"):
+        AdmittanceGains(K_v=[0, 0, -1.0])
+    with pytest.raises(ValueError, match="stale_after"):
+        AdmittanceController(stale_after=1.0, stop_after=0.5)
