@@ -36,3 +36,18 @@ def random_q(robot, rng: np.random.Generator, shrink: float = 0.9) -> np.ndarray
     lo, hi = robot.limits.q_min, robot.limits.q_max
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * shrink
     return mid + half * rng.uniform(-1.0, 1.0, size=robot.nv)
+
+
+def fd_jacobian(robot, q: np.ndarray, f, eps: float = 1e-7) -> np.ndarray:
+    """Forward-difference Jacobian of ``f()`` (read from ``robot`` after
+    ``robot.update``) with respect to ``q``; restores ``robot`` at ``q``."""
+    robot.update(q)
+    f0 = np.asarray(f(), dtype=float)
+    J = np.zeros((f0.size, robot.nv))
+    for k in range(robot.nv):
+        dq = np.zeros(robot.nv)
+        dq[k] = eps
+        robot.update(q + dq)
+        J[:, k] = (np.asarray(f(), dtype=float) - f0) / eps
+    robot.update(q)
+    return J

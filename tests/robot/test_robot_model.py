@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from tests.conftest import ROOT, random_q
+from tests.conftest import ROOT, fd_jacobian, random_q
 from wbc.errors import ConfigError
 from wbc.robot import load_robot
 
@@ -46,15 +46,11 @@ def test_point_jacobian_matches_finite_differences(baxter):
         baxter.update(q)
         p = baxter.frame_pose(fid).act(local)
         J = baxter.point_jacobian(fid, p)
-        eps = 1e-7
-        J_fd = np.zeros_like(J)
-        for k in range(baxter.nv):
-            dq = np.zeros(baxter.nv)
-            dq[k] = eps
-            baxter.update(q + dq)
-            J_fd[:, k] = (baxter.frame_pose(fid).act(local) - p) / eps
-        baxter.update(q)
+        J_fd = fd_jacobian(baxter, q, lambda: baxter.frame_pose(fid).act(local))
         np.testing.assert_allclose(J, J_fd, atol=1e-6)
+        # the batched form agrees
+        Jb = baxter.points_jacobian([fid, fid], np.array([p, p]))
+        np.testing.assert_allclose(Jb[1], J, atol=1e-12)
 
 
 def _panda_yaml(tmp_path):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from tests.conftest import random_q
+from tests.conftest import fd_jacobian, random_q
 from wbc.tasks import PoseTask
 
 
@@ -25,16 +25,11 @@ def test_jacobian_matches_finite_differences(baxter):
         q = random_q(baxter, rng)
         task = _task(baxter, q)
         baxter.update(q)
-        e0 = task.compute_error(baxter)
         J = task.compute_jacobian(baxter)
-        eps = 1e-7
-        J_fd = np.zeros_like(J)
-        for k in range(baxter.nv):
-            dq = np.zeros(baxter.nv)
-            dq[k] = eps
-            baxter.update(q + dq)
-            J_fd[:, k] = -(task.compute_error(baxter) - e0) / eps
+        J_fd = -fd_jacobian(baxter, q, lambda t=task: t.compute_error(baxter))
         np.testing.assert_allclose(J, J_fd, atol=2e-6)
+        A, _ = task.compute_rows(baxter)
+        np.testing.assert_allclose(A, J, atol=1e-12)
 
 
 def test_feed_forward_cancels_a_moving_target(baxter):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.conftest import random_q
+from tests.conftest import fd_jacobian, random_q
 from wbc.tasks import PostureTask
 
 
@@ -12,14 +12,8 @@ def test_jacobian_matches_finite_differences(baxter):
     task = PostureTask(baxter)
     q = random_q(baxter, np.random.default_rng(0))
     baxter.update(q)
-    e0 = task.compute_error(baxter)
     J = task.compute_jacobian(baxter)
-    J_fd = np.zeros_like(J)
-    for k in range(baxter.nv):
-        dq = np.zeros(baxter.nv)
-        dq[k] = 1e-6
-        baxter.update(q + dq)
-        J_fd[:, k] = -(task.compute_error(baxter) - e0) / 1e-6
+    J_fd = -fd_jacobian(baxter, q, lambda: task.compute_error(baxter), eps=1e-6)
     np.testing.assert_allclose(J, J_fd, atol=1e-8)
     assert task.joints == ["right_s1", "right_e1", "right_w1"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import random_q
+from tests.conftest import fd_jacobian, random_q
 from wbc.robot.capsules import ClosestPair
 from wbc.tasks import PoseTask, RepulsionTask, TickContext
 from wbc.tasks.repulsion import null_space_basis, repulsion_speed
@@ -34,15 +34,9 @@ def test_jacobian_matches_finite_differences(baxter):
     task = RepulsionTask(baxter, mode="3d")
     ctx = TickContext(0.01, [pair])
     J = task.compute_jacobian(baxter, ctx)
-    J_fd = np.zeros_like(J)
     fid = pair.frame_id
-    for k in range(baxter.nv):
-        dq = np.zeros(baxter.nv)
-        dq[k] = 1e-7
-        baxter.update(q + dq)
-        J_fd[:, k] = (baxter.frame_pose(fid).act(local) - pair.p_robot) / 1e-7
+    J_fd = fd_jacobian(baxter, q, lambda: baxter.frame_pose(fid).act(local))
     np.testing.assert_allclose(J, J_fd, atol=1e-6)
-    baxter.update(q)
     A, b = task.compute_rows(baxter, ctx)
     np.testing.assert_allclose(A, J)
     np.testing.assert_allclose(b, task.speed(pair.distance) * pair.normal)
