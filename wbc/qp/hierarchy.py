@@ -58,16 +58,16 @@ class Level:
     has it (a constant Jacobian), else None.
     """
 
-    __slots__ = ("parts", "null_space")
+    __slots__ = ("parts", "svd")
 
     def __init__(self, A: np.ndarray | None = None, b: np.ndarray | None = None,
                  w: float | np.ndarray = 1.0,
                  parts: list[tuple[np.ndarray, np.ndarray, float | np.ndarray,
                                    np.ndarray | None]] | None = None
                  ) -> None:
-        #: orthonormal basis of the null space of this level's rows, when the caller
-        #: already has it (used only for the first level solved)
-        self.null_space: np.ndarray | None = None
+        #: ``(U, s, Vt)`` of this level's single block ``A``, when the caller already
+        #: has it (used only for the first level solved; see ``_first_level``)
+        self.svd: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if parts is not None:
             self.parts = parts
             return
@@ -191,6 +191,50 @@ class HierarchicalSolver:
             self.info.skipped.append((k, str(exc)))
             return np.zeros(m)
 
+    def _first_level(self, k: int, lev: Level, cons: Constraints, need_null: bool
+                     ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The first level solved, in the whole space; and, when ``need_null`` and
+        it comes for free, the null-space basis of its rows.
+
+        A level of one block whose rows leave directions free (fewer rows than
+        variables: the EE pose task above the paper's level 2) is solved first
+        without limits from the SVD the next level needs anyway,
+        ``x = V diag(s/(s² + ε)) U^T b``, the exact regularised least-squares
+        optimum; if that point is inside the hard constraints it is the QP's
+        answer, and the QP backend runs only when a limit would be violated.
+        """
+        parts = lev.parts
+        n = self.n
+        eps = self.regularization
+        A0, b0, w0, _ = parts[0]
+        if need_null and len(parts) == 1 and A0.shape[0] < n and type(w0) is float:
+            U, s, Vt = lev.svd if lev.svd is not None else _svd(A0)
+            r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
+            N = Vt[r:].T
+            x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + eps / w0)))
+            if bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
+                    not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all())):
+                self.backend.last_iterations = 0
+                return x, N
+        else:
+            N = None
+        H = self._eps_eye.copy()
+        g = np.zeros(n)
+        for A, b, w, G in parts:
+            unit = type(w) is float and w == 1.0
+            if G is not None:            # A^T A given (constant Jacobian)
+                H += G if unit else w * G
+                g -= A.T @ (b if unit else w * b)
+            elif unit:                   # the common unweighted block
+                H += A.T @ A
+                g -= A.T @ b
+            else:
+                Aw = A.T * w
+                H += Aw @ A
+                g -= Aw @ b
+        x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
+        return x, N
+
     def solve(self, levels: list[Level], cons: Constraints) -> np.ndarray:
         """Solve the stack; raise :class:`NoSolutionFound` if the first level fails.
 
@@ -218,22 +262,8 @@ class HierarchicalSolver:
                 continue
             rows = 0
             if Z is None:
-                H = self._eps_eye.copy()
-                g = np.zeros(n)
-                for A, b, w, G in parts:
-                    unit = type(w) is float and w == 1.0
-                    if G is not None:            # A^T A given (constant Jacobian)
-                        H += G if unit else w * G
-                        g -= A.T @ (b if unit else w * b)
-                    elif unit:                   # the common unweighted block
-                        H += A.T @ A
-                        g -= A.T @ b
-                    else:
-                        Aw = A.T * w
-                        H += Aw @ A
-                        g -= Aw @ b
-                    rows += A.shape[0]
-                x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
+                x, N = self._first_level(k, lev, cons, need_null=k != last)
+                rows = lev.rows
                 AZs = [p[0] for p in parts]
             else:
                 H = np.full((1, 1), eps) if free == 1 else eps * np.eye(free)
@@ -259,10 +289,12 @@ class HierarchicalSolver:
             # the space left free: needed by the levels below, and by the last
             # stage when fewer rows than free directions were given
             if k != last or (self.min_norm == "auto" and rows < free) or self.min_norm == "always":
-                M = AZs[0] if len(AZs) == 1 else np.vstack(AZs)
-                N = lev.null_space if (Z is None and lev.null_space is not None) \
-                    else null_space(M, self.rank_tol)
-                Z = N if Z is None else Z @ N
+                if Z is None and N is not None:
+                    Z = N
+                else:
+                    M = AZs[0] if len(AZs) == 1 else np.vstack(AZs)
+                    N = null_space(M, self.rank_tol)
+                    Z = N if Z is None else Z @ N
                 free = Z.shape[1]
             else:
                 free = 0
@@ -303,16 +335,19 @@ def _interval_qp(h: float, g: float, r: np.ndarray, lo: np.ndarray, up: np.ndarr
     return zlo if z < zlo else (zhi if z > zhi else z)
 
 
-def null_space(M: np.ndarray, rank_tol: float = 1e-9) -> np.ndarray:
-    """Orthonormal basis (cols, k) of the null space of ``M`` (relative SVD threshold).
+def _svd(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``U, s, Vt`` (full matrices) by LAPACK's ``dgesdd`` straight from scipy:
+    half the call overhead of ``np.linalg.svd`` on the 6 x 7 matrices of a tick."""
+    U, s, Vt, info = _dgesdd(M)
+    if info != 0:  # pragma: no cover - LAPACK did not converge
+        U, s, Vt = np.linalg.svd(M, full_matrices=True)
+    return U, s, Vt
 
-    LAPACK's ``dgesdd`` straight from scipy: half the call overhead of
-    ``np.linalg.svd`` on the 6 x 7 matrices of a tick.
-    """
+
+def null_space(M: np.ndarray, rank_tol: float = 1e-9) -> np.ndarray:
+    """Orthonormal basis (cols, k) of the null space of ``M`` (relative SVD threshold)."""
     if M.shape[0] == 0:
         return np.eye(M.shape[1])
-    _, s, Vt, info = _dgesdd(M)
-    if info != 0:  # pragma: no cover - LAPACK did not converge
-        _, s, Vt = np.linalg.svd(M, full_matrices=True)
+    _, s, Vt = _svd(M)
     rank = int(np.sum(s > rank_tol * s[0])) if len(s) and s[0] > 0 else 0
     return Vt[rank:].T

@@ -35,28 +35,29 @@ class TickContext:
     #: relative singular-value threshold of :meth:`higher_null_space`
     rank_tol: float = 1e-9
     _null: np.ndarray | None = field(default=None, repr=False)
+    #: ``(U, s, Vt)`` of ``higher_jacobian``, once :meth:`higher_null_space` ran
+    svd: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def set_higher(self, J: np.ndarray | None) -> None:
         """Set the stacked Jacobian of the levels above (drops the cached null space)."""
         self.higher_jacobian = J
         self._null = None
+        self.svd = None
 
     def higher_null_space(self) -> np.ndarray:
         """Orthonormal basis (nv, k) of the null space of ``higher_jacobian``
-        (computed once per level and cached; the identity without one)."""
+        (computed once per level and cached)."""
         if self._null is None:
-            from wbc.qp.hierarchy import null_space
+            from wbc.qp.hierarchy import _svd
 
             J = self.higher_jacobian
-            self._null = np.eye(J.shape[1] if J is not None else self.nv) if J is None \
-                or J.shape[0] == 0 else null_space(J, self.rank_tol)
+            if J is None or J.shape[0] == 0:
+                raise ValueError("no levels above: the null space is the whole space")
+            self.svd = _svd(J)
+            s = self.svd[1]
+            rank = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
+            self._null = self.svd[2][rank:].T
         return self._null
-
-    @property
-    def nv(self) -> int:
-        if self.higher_jacobian is None:
-            raise ValueError("higher_null_space() without a higher Jacobian needs nv")
-        return self.higher_jacobian.shape[1]
 
 
 class Task(ABC):
