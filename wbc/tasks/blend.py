@@ -8,9 +8,8 @@ of (A19)), the posture task ``β``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import math
+from collections.abc import Sequence
 
 from wbc.robot.capsules import ClosestPair
 
