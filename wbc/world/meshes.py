@@ -4,15 +4,16 @@ MuJoCo does not read COLLADA, the format of the Baxter meshes shipped by
 ``example-robot-data``.  At load time each DAE file is read with assimp (through
 ``coal``, which pinocchio already depends on: the same loader, so the same
 vertices, node transforms and units as the controller's own visual model), scaled
-by the URDF's ``scale``, simplified by vertex clustering on a grid of
-``cell`` metres (the Baxter meshes have ~300 k triangles, far more than a depth
-camera resolves: at 2 m one pixel of a 320x240 Kinect covers ~7 mm), and written
-as a Wavefront OBJ into the cache folder.  The next load reads the cached file.
+by the URDF's ``scale``, simplified by vertex clustering to a triangle budget
+(the Baxter meshes have ~300 k triangles, far more than a depth camera resolves
+-- at 2 m one pixel of a 320x240 Kinect covers ~7 mm -- and a CPU rasteriser
+(Mesa llvmpipe) spends ~0.1 ms per 1000 triangles), and written as a Wavefront
+OBJ into the cache folder.  The next load reads the cached file.
 
 The cache folder is ``$WBC_CACHE_DIR``, else ``$XDG_CACHE_HOME/wbc``, else
 ``~/.cache/wbc``; meshes go to ``<cache>/meshes/``.  A cached file is named by a
-hash of the source file's bytes, the scale, the cell size and the converter
-version, so a changed source or setting never reuses a stale file.  Files are
+hash of the source file's bytes, the scale, the triangle budget and the
+converter version, so a changed source or setting never reuses a stale file.  Files are
 written atomically (temporary file + rename), so parallel test workers may
 share the cache.
 
@@ -110,14 +111,33 @@ def write_obj(mesh: TriMesh, path: Path) -> None:
         raise
 
 
+#: grid sizes tried by :func:`cached_obj`, finest first (m)
+CELLS = (0.002, 0.003, 0.004, 0.006, 0.008, 0.012, 0.016, 0.024, 0.032, 0.048)
+
+
+def simplify_to(mesh: TriMesh, max_faces: int) -> tuple[TriMesh, float]:
+    """The finest clustering in :data:`CELLS` with at most ``max_faces`` triangles
+    (the coarsest if none is small enough); returns the mesh and its cell (m)."""
+    if len(mesh.faces) <= max_faces:
+        return mesh, 0.0
+    out, cell = mesh, 0.0
+    for cell in CELLS:
+        out = simplify(mesh, cell)
+        if len(out.faces) <= max_faces:
+            break
+    return out, cell
+
+
 def cached_obj(source: str | Path, scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
-               cell: float = 0.004, cache: Path | None = None) -> Path:
-    """Path of the cached, simplified OBJ for ``source`` (converted on first use)."""
+               max_faces: int = 1200, cache: Path | None = None) -> Path:
+    """Path of the cached OBJ for ``source``, simplified to at most ``max_faces``
+    triangles (converted on first use, then read from the cache)."""
     source = Path(source)
     h = hashlib.sha256()
     h.update(source.read_bytes())
-    h.update(repr((tuple(float(s) for s in scale), float(cell), CONVERTER_VERSION)).encode())
+    h.update(repr((tuple(float(s) for s in scale), int(max_faces), CELLS,
+                   CONVERTER_VERSION)).encode())
     out = (cache or cache_dir()) / "meshes" / f"{source.stem.lower()}-{h.hexdigest()[:16]}.obj"
     if not out.is_file():
-        write_obj(simplify(load_mesh(source, scale), cell), out)
+        write_obj(simplify_to(load_mesh(source, scale), max_faces)[0], out)
     return out

@@ -1,0 +1,112 @@
+"""The partner: a dynamic pair of hands driven by a seeded, human-like model."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbc.world.partner import IDEAL, PARAMETERS, Person, _Tremor, min_jerk
+
+
+def test_a_person_is_a_seeded_draw_within_the_literature_ranges():
+    a, b, c = Person.sample(1), Person.sample(1), Person.sample(2)
+    assert a == b and a != c
+    for seed in range(20):
+        p = Person.sample(seed).as_dict()
+        assert set(p) == set(PARAMETERS)
+        for k, v in p.items():
+            lo, hi = PARAMETERS[k].range
+            assert lo <= v <= hi, k
+    p = Person.sample(3, {"stiffness_u": 777.0}, ideal=True)
+    assert p.stiffness_u == 777.0
+    assert all(getattr(p, k) == v for k, v in IDEAL.items())
+
+
+def test_hands_are_a_dynamic_body_not_mocap(make_world):
+    world = make_world()
+    m = world.model
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "partner_hands")
+    assert m.body_mocapid[b] == -1
+    assert m.body_mass[b] == pytest.approx(world.person.mass)
+    assert m.body_dofnum[b] == 6                     # 3 slides + 3 wrist hinges
+    gains = m.actuator_gainprm[world._partner_act, 0]
+    assert np.allclose(gains, [world.person.stiffness_u, world.person.stiffness_y,
+                               world.person.stiffness_z])
+
+
+def test_the_grip_builds_up_to_the_intended_squeeze(make_world):
+    world = make_world(partner={"ideal": True, "params": {"grip_margin": 0.5}},
+                       carry={"start_time": 100.0})
+    world.robot.clock.sleep_until(1.5)
+    F = 1.5 * world.truth.slip_threshold
+    push = world.truth.partner_push()
+    assert push.intended == pytest.approx(F)
+    # the arm is compliant: the box pushes the pad back a little, so the person's
+    # equilibrium point is not quite reached and the push is a bit below intended
+    assert 0.75 * F < push.applied < F
+    assert world.truth.squeeze().hand == pytest.approx(push.applied, rel=0.03)
+
+
+def test_scripted_interference_presses_harder_then_eases_off(make_world):
+    script = [{"start": 1.0, "delta": 8.0, "rise": 0.4, "hold": 0.6},
+              {"start": 2.5, "delta": -5.0, "rise": 0.4, "hold": 0.6}]
+    world = make_world(partner={"ideal": True, "params": {"grip_margin": 0.8},
+                                "interference": script}, carry={"start_time": 100.0})
+    F0 = 1.8 * world.truth.slip_threshold
+    got = {}
+    for t in (0.9, 1.6, 2.45, 3.1, 4.0):
+        world.robot.clock.sleep_until(t)
+        got[t] = (world.truth.partner_push().intended, world.truth.squeeze().hand)
+    assert got[0.9][0] == pytest.approx(F0)
+    assert got[1.6][0] == pytest.approx(F0 + 8.0)
+    assert got[2.45][0] == pytest.approx(F0)
+    assert got[3.1][0] == pytest.approx(F0 - 5.0)
+    assert got[4.0][0] == pytest.approx(F0)
+    # the real push on the box follows (not exactly: the arm yields a little and the
+    # box, still on its stand, sticks to it by friction)
+    assert 0.6 * 8.0 < got[1.6][1] - got[0.9][1] < 8.0
+    assert -1.5 * 5.0 < got[3.1][1] - got[0.9][1] < -0.6 * 5.0
+
+
+def test_the_partner_moves_after_their_reaction_delay_at_their_own_pace(make_world):
+    delay, pace = 0.2, 1.2
+    world = make_world(partner={"ideal": True, "params": {"reaction_delay": delay,
+                                                          "pace": pace}})
+    cue, T = world.scenario.carry.start_time, world.scenario.carry.duration
+    disp = np.asarray(world.scenario.carry.displacement)
+    plan = []
+    for t in np.arange(0.0, cue + 2.0, 0.02):
+        world.robot.clock.sleep_until(t)
+        plan.append(world.partner.plan.copy())
+    p = world.partner.path
+    assert p.at(min_jerk(0.5)) == pytest.approx(disp * 0.5)
+    # the plan stays put until cue + delay, then follows min-jerk at pace x duration
+    ts = np.arange(0.0, cue + 2.0, 0.02)
+    y = np.array(plan)[:, 1]
+    before = y[(ts > cue) & (ts < cue + delay - 0.02)]
+    assert np.ptp(before) < 1e-3
+    t1 = cue + 1.5
+    expect = disp[1] * min_jerk((t1 - cue - delay) / (T * pace))
+    assert y[np.argmin(np.abs(ts - t1))] == pytest.approx(expect, abs=0.004)
+
+
+def test_tremor_is_narrow_band_at_its_frequency():
+    rng = np.random.default_rng(0)
+    tr = _Tremor(10.0, 0.004, rng)
+    x = np.array([tr.step() for _ in range(50000)])
+    assert x.std() == pytest.approx(1.0, rel=0.1)
+    f = np.fft.rfftfreq(len(x), 0.004)
+    P = np.abs(np.fft.rfft(x)) ** 2
+    assert 9.0 < f[np.argmax(P)] < 11.0
+    assert P[(f > 8) & (f < 12)].sum() / P.sum() > 0.6
+
+
+def test_a_felt_slip_makes_the_person_squeeze_harder(make_world, tracker):
+    lift = {"start_time": 0.8, "duration": 1.5, "displacement": [0.0, 0.1, 0.12]}
+    world = make_world(partner={"ideal": True, "params": {"grip_margin": -0.2,
+                                                          "slip_response": 0.4}},
+                       carry=lift)
+    tracker(world, lift["displacement"], lift["start_time"], lift["duration"]).run(3.0)
+    assert world.partner.slips_felt >= 1
+    assert world.truth.partner_push().intended > 0.8 * world.truth.slip_threshold * 1.3

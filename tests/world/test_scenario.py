@@ -1,0 +1,160 @@
+"""Scenario files: the shipped ones load; bad ones say file, field and value."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from wbc.errors import ConfigError
+from wbc.world.scenario import Scenario, load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def write(tmp_path: Path, data: dict, name: str = "bad.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.fixture()
+def base() -> dict:
+    d = yaml.safe_load((ROOT / "scenarios" / "default.yaml").read_text())
+    d["robot"]["description"] = str(ROOT / "robots" / "baxter.yaml")
+    return d
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "scenarios").glob("*.yaml")))
+def test_shipped_scenarios_load_and_build(path):
+    from wbc.world.world import World
+
+    sc = load_scenario(path)
+    assert isinstance(sc, Scenario) and sc.source == path
+    world = World(sc, camera=False)
+    world.robot.clock.sleep_until(0.05)
+    assert world.robot.wrench() is not None
+
+
+def test_default_scenario_is_the_carry_with_an_obstacle_at_4_s():
+    sc = load_scenario(ROOT / "scenarios" / "default.yaml")
+    assert sc.physics.timestep == 0.002 and sc.ft_sensor.rate == 50 and sc.camera.rate == 30
+    (ob,) = sc.obstacles
+    times = [w.t for w in ob.path]
+    assert 3.0 <= times[2] <= 4.5 and times[-1] > 5.0       # arrives near 4 s, then leaves
+
+
+def check(tmp_path, data, field: str, value, words: str):
+    p = write(tmp_path, data)
+    with pytest.raises(ConfigError) as e:
+        load_scenario(p)
+    err = e.value
+    assert err.file == str(p)
+    assert err.field == field
+    assert err.value == value
+    msg = str(err)
+    assert str(p) in msg and field in msg and words in msg
+
+
+def test_unknown_key(tmp_path, base):
+    base["box"]["colour"] = "brown"
+    check(tmp_path, base, "box.colour", "brown", "unknown key")
+
+
+def test_unknown_top_level_key(tmp_path, base):
+    base["obstacle"] = []
+    check(tmp_path, base, "obstacle", [], "unknown key")
+
+
+def test_wrong_type(tmp_path, base):
+    base["box"]["mass"] = "heavy"
+    check(tmp_path, base, "box.mass", "heavy", "valid number")
+
+
+def test_bad_value(tmp_path, base):
+    base["box"]["mass"] = -1.0
+    check(tmp_path, base, "box.mass", -1.0, "greater than 0")
+
+
+def test_bad_value_deep_in_a_list(tmp_path, base):
+    base["obstacles"][0]["path"][1]["t"] = -2.0
+    check(tmp_path, base, "obstacles[0].path[1].t", -2.0, "greater than or equal to 0")
+
+
+def test_obstacle_size_must_fit_its_shape(tmp_path, base):
+    base["obstacles"][0]["size"] = [0.05]
+    p = write(tmp_path, base)
+    with pytest.raises(ConfigError, match=r"obstacles\[0\].*capsule needs 2 size"):
+        load_scenario(p)
+
+
+def test_obstacle_path_times_must_increase(tmp_path, base):
+    base["obstacles"][0]["path"][2]["t"] = 1.0
+    with pytest.raises(ConfigError, match="path times must increase"):
+        load_scenario(write(tmp_path, base))
+
+
+def test_unknown_partner_parameter(tmp_path, base):
+    base["partner"]["params"] = {"stiffnes_u": 500}
+    with pytest.raises(ConfigError, match="unknown partner parameter 'stiffnes_u'") as e:
+        load_scenario(write(tmp_path, base))
+    assert e.value.field == "partner.params"
+
+
+def test_partner_parameter_out_of_bounds(tmp_path, base):
+    base["partner"]["params"] = {"reaction_delay": 3.0}
+    with pytest.raises(ConfigError, match=r"reaction_delay.*\[0.0, 1.0\] s, got 3.0"):
+        load_scenario(write(tmp_path, base))
+
+
+def test_camera_range_and_intervals(tmp_path, base):
+    base["camera"]["range"] = [3.0, 1.0]
+    with pytest.raises(ConfigError, match="far > near"):
+        load_scenario(write(tmp_path, base))
+    base["camera"]["range"] = [0.5, 4.0]
+    base["ft_sensor"]["dropouts"] = [[2.0, 1.0]]
+    with pytest.raises(ConfigError, match="end > start") as e:
+        load_scenario(write(tmp_path, base))
+    assert e.value.field == "ft_sensor.dropouts"
+
+
+def test_not_yaml(tmp_path):
+    p = tmp_path / "broken.yaml"
+    p.write_text("box: {mass: 1\n  size: [")
+    with pytest.raises(ConfigError, match="not valid YAML") as e:
+        load_scenario(p)
+    assert e.value.file == str(p)
+
+
+def test_q0_must_name_controlled_joints_within_limits(tmp_path, base):
+    from wbc.world.world import World
+
+    base["robot"]["q0"]["right_elbow"] = 0.1
+    p = write(tmp_path, base)
+    with pytest.raises(ConfigError) as e:
+        World(p, camera=False)
+    assert e.value.field == "robot.q0.right_elbow" and e.value.file == str(p)
+    del base["robot"]["q0"]["right_elbow"]
+    base["robot"]["q0"]["right_e1"] = 3.0
+    p = write(tmp_path, base)
+    with pytest.raises(ConfigError, match="outside the joint limits") as e:
+        World(p, camera=False)
+    assert e.value.field == "robot.q0.right_e1" and e.value.value == 3.0
+
+
+def test_robot_description_is_resolved_next_to_the_scenario(tmp_path, base):
+    base["robot"]["description"] = "../robots/nope.yaml"
+    sc = load_scenario(write(tmp_path, base))
+    with pytest.raises(ConfigError, match="robot description file not found") as e:
+        sc.robot_path()
+    assert e.value.field == "robot.description"
+
+
+def test_servo_gains_name_controlled_joints(tmp_path, base):
+    from wbc.world.world import World
+
+    base["robot"]["servo"] = {"kp": {"right_s9": 100.0}}
+    with pytest.raises(ConfigError) as e:
+        World(write(tmp_path, base), camera=False)
+    assert e.value.field == "robot.servo.kp.right_s9"
