@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from wbc.errors import WbcError
 
@@ -91,6 +92,38 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             results[name] = bench.run_section(name, quick=args.quick)
     if args.json:
         print(json.dumps(results, indent=2))
+    return EXIT_OK
+
+
+# -------------------------------------------------------------------- experiment
+def _experiment_args(p: argparse.ArgumentParser) -> None:
+    from wbc.transport.experiments import EXPERIMENTS
+
+    p.add_argument("name", choices=EXPERIMENTS, help="which experiment")
+    p.add_argument("--out", required=True, help="output folder (metrics.json, figures)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="one partner seed (default: the four partners of Fig. C1, seeds 1-4)")
+    p.add_argument("--scenario", default=None,
+                   help="scenario YAML (default: scenarios/default.yaml)")
+    p.add_argument("--perception", action="store_true",
+                   help="obstacles from the depth camera instead of the world's ground truth")
+
+
+@command("experiment", "run one of the paper's experiments in the simulated world",
+         "wbc experiment force-control --out out/fc")
+@arguments(_experiment_args)
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from wbc.transport.experiments import run_experiment
+
+    res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
+                         progress=lambda m: print(f"  {m} ...", file=sys.stderr))
+    w = res["worst"]
+    print(f"{args.name}: over partners {res['partners']}")
+    for k, v in w.items():
+        print(f"  {k:28s} {v:.4g}" if isinstance(v, float) else f"  {k:28s} {v}")
+    print(f"  metrics: {Path(args.out) / 'metrics.json'}")
+    for f in res["figures"]:
+        print(f"  figure:  {f}")
     return EXIT_OK
 
 

@@ -118,6 +118,13 @@ class Stack:
         self._ninf = np.full(n, -np.inf)
         self._ctx = TickContext(self.dt, rank_tol=self.solver.rank_tol)
 
+    def set_dt(self, dt: float) -> None:
+        """Change the control period (s) used by the limits and the command (A30)."""
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0 s, got {dt}")
+        self.dt = float(dt)
+        self._ctx.dt = self.dt
+
     # ------------------------------------------------------------------ pieces
     def beta(self, pairs: Sequence[ClosestPair]) -> float:
         """(A29) corrected, from the repulsion task's thresholds (1 without one)."""
@@ -190,12 +197,15 @@ class Stack:
         return out
 
     # ------------------------------------------------------------------- solve
-    def solve(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:
+    def solve(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (),
+              q_ref: np.ndarray | None = None) -> np.ndarray:
         """Joint velocities ``q'`` (rad/s) at joint positions ``q`` (rad).
 
-        ``pairs``: closest robot-obstacle pairs (world frame).  Raises
-        :class:`NoSolutionFound` when a level cannot be solved, ``ValueError`` on
-        a bad ``q``.
+        ``pairs``: closest robot-obstacle pairs (world frame).  ``q_ref``: the
+        configuration the command will be integrated from (``θ_d = q_ref + q' dt``;
+        default ``q``): the joint position limits hold on ``q_ref + q' dt``.
+        Raises :class:`NoSolutionFound` when a level cannot be solved,
+        ``ValueError`` on a bad ``q``.
         """
         if type(q) is not np.ndarray:
             q = np.asarray(q, dtype=float)
@@ -207,19 +217,30 @@ class Stack:
         b = self.beta(pairs) if self.repulsion is not None else 1.0
         self.last_beta, self.last_pairs = b, pairs
         ctx = self._ctx
-        ctx.pairs, ctx.beta = pairs, b
+        ctx.pairs, ctx.beta, ctx.q_ref = pairs, b, q_ref
         ctx.set_higher(None)
         cons, self._warnings = self.constraints(ctx)
         return self.solver.solve(self.level_problems(ctx), cons)
 
-    def step(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> Command:
-        """A safe tick: the QP command, or hold position (``q_dot = 0``) with the reason."""
+    def step(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (),
+             q_ref: np.ndarray | None = None) -> Command:
+        """A safe tick: the QP command, or hold position (``q_dot = 0``) with the reason.
+
+        The tasks' errors and Jacobians are taken at ``q`` (the measured joints);
+        the command is ``θ_d = q_ref + q' dt`` (``q_ref`` defaults to ``q``: (A30)).
+        Integrating from the previous command instead of the measurement gives
+        the EE error integral action against a compliant servo under load.
+        """
         q = np.asarray(q, dtype=float)
         valid = q.shape == (self.robot.nv,) and bool(np.all(np.isfinite(q)))
+        base = q if q_ref is None else np.asarray(q_ref, dtype=float)
         try:
-            qd = self.solve(q, pairs)
+            if q_ref is not None and (base.shape != q.shape or not np.isfinite(base).all()):
+                raise ValueError(f"q_ref must be finite with shape {q.shape}")
+            qd = self.solve(q, pairs, None if q_ref is None else base)
         except (NoSolutionFound, ValueError) as exc:
-            hold = q.copy() if valid else self._last_good_q
+            hold = (base.copy() if np.isfinite(base).all() and base.shape == q.shape
+                    else q.copy()) if valid else self._last_good_q
             if hold is None:
                 raise ValueError(f"no safe command: {exc}, and no earlier valid joint "
                                  "positions to hold") from None
@@ -227,7 +248,7 @@ class Stack:
             return Command(np.zeros(self.robot.nv), hold.copy(), self.last_beta, ok=False,
                            message=str(exc))
         self._last_good_q = q.copy()
-        return Command(qd, q + qd * self.dt, self.last_beta, warnings=list(self._warnings))
+        return Command(qd, base + qd * self.dt, self.last_beta, warnings=list(self._warnings))
 
     def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:
         """The paper's (A28) on this stack's own tasks, ignoring limits (a reference).

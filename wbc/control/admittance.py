@@ -50,14 +50,17 @@ class AdmittanceGains:
     """Diagonal gains of (A14-A15), per force-frame axis (x, y, z).
 
     ``K_p`` (1/s²) pulls the offset back to zero, ``K_v`` (1/s) damps it, ``K_f``
-    (m/(N s²)) turns force error into offset acceleration.  Defaults: a
-    critically damped 2nd-order response (``K_v = 2 sqrt(K_p + K_f k_env)`` for a
-    typical box+hand stiffness) on the squeeze axis only.
+    (m/(N s²)) turns force error into offset acceleration.  Defaults, on the
+    squeeze axis only: against a partner's arm of stiffness ``k`` = 300-1000 N/m
+    (:mod:`wbc.world.partner`), ``K_f k`` = 180-600 1/s² and ``K_v = 40`` 1/s
+    damp it near critically (``2 sqrt(K_f k)`` = 27-49); ``K_p = 1`` 1/s² lets the
+    offset drift home slowly, costing a steady force error of ``K_p/(K_p + K_f
+    k)`` < 0.6 % of the error it corrects.
     """
 
-    K_p: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 4.0]))
-    K_v: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 20.0]))
-    K_f: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.02]))
+    K_p: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    K_v: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 40.0]))
+    K_f: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.6]))
     active: np.ndarray = field(default_factory=lambda: np.array([False, False, True]))
 
     def __post_init__(self) -> None:

@@ -12,7 +12,9 @@ from wbc.tasks.base import TickContext
 class JointPositionLimit(Limit):
     """``(q_min - q)/dt <= q' <= (q_max - q)/dt`` (rad/s), limits from the URDF.
 
-    ``margin`` (rad) shrinks the range on both sides.
+    ``q`` is the configuration the command is integrated from: the measured
+    joints, or the tick context's ``q_ref`` when the caller integrates from its
+    previous command.  ``margin`` (rad) shrinks the range on both sides.
     """
 
     name = "joint_position"
@@ -29,5 +31,6 @@ class JointPositionLimit(Limit):
         if ctx.dt != self._dt:
             self._dt = ctx.dt
             self._lo, self._hi = self.q_min / ctx.dt, self.q_max / ctx.dt
-        qd = robot.q / ctx.dt
+        q = robot.q if ctx.q_ref is None else ctx.q_ref
+        qd = q / ctx.dt
         return self._lo - qd, self._hi - qd

@@ -32,6 +32,8 @@ class TickContext:
     pairs: list[ClosestPair] = field(default_factory=list)
     beta: float = 1.0
     higher_jacobian: np.ndarray | None = None
+    #: the configuration the command is integrated from (None: the measured joints)
+    q_ref: np.ndarray | None = None
     #: relative singular-value threshold of :meth:`higher_null_space`
     rank_tol: float = 1e-9
     _null: np.ndarray | None = field(default=None, repr=False)

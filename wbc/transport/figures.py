@@ -1,0 +1,143 @@
+"""Figures of the experiments, labelled like the paper's (units on every axis)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _shade_obstacle(ax, run, L_max: float = 0.3) -> None:
+    d = run.log["min_dist"]
+    near = run.log["t"][np.isfinite(d) & (d < L_max)]
+    if len(near):
+        ax.axvspan(near.min(), near.max(), color="0.88", label="obstacle within $L_{max}$")
+
+
+def force_figure(name: str, runs, out: Path, band: float) -> Path:
+    plt = _plt()
+    fig, axs = plt.subplots(len(runs), 1, figsize=(8, 2.2 * len(runs) + 0.6), sharex=True,
+                            squeeze=False)
+    for ax, r in zip(axs[:, 0], runs, strict=True):
+        L = r.log
+        t = L["t"]
+        ax.fill_between(t, L["f_d"] - band, L["f_d"] + band, color="tab:green", alpha=0.15,
+                        label=f"expected ±{band:g} N")
+        ax.plot(t, L["f_d"], "g--", lw=1.2, label="expected (force DMP)")
+        ax.plot(t, L["f_raw"], lw=0.8, c="tab:blue", label="measured (F/T sensor)")
+        if name == "obstacle":
+            _shade_obstacle(ax, r)
+        ax.axvline(r.t_cue, c="0.5", lw=0.8, ls=":")
+        ax.set(ylabel="squeeze (N)", title=f"partner {r.seed}")
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8, ncol=3, loc="upper right")
+    axs[-1, 0].set_xlabel("time (s)")
+    fig.suptitle({"position-only": "Position control only (cf. Fig. C1a)",
+                  "force-control": "With the force controller (cf. Fig. C1b)",
+                  "interference": "Partner presses harder, then eases off (cf. Fig. C1c)",
+                  "generalize": "New start, goal and a heavier box (cf. Fig. C4a)",
+                  "obstacle": "Carrying past an obstacle (cf. Fig. C4b)"}[name])
+    fig.tight_layout()
+    p = out / "force.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def interference_figure(runs, out: Path) -> Path:
+    plt = _plt()
+    fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for r in runs:
+        h = r.history
+        axs[0].plot(h["t"], h["intended_force"], lw=1, label=f"partner {r.seed} push")
+        off = r.log["offset"]
+        axs[1].plot(r.log["t"], np.linalg.norm(off, axis=1) * np.sign(off @ _axis(off)) * 1e3,
+                    lw=1, label=f"partner {r.seed}")
+    axs[0].set(ylabel="partner's intended squeeze (N)")
+    axs[1].set(ylabel="arm offset along the squeeze axis (mm)", xlabel="time (s)")
+    for a in axs:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("The arm yields when the partner presses, closes in when they ease off")
+    fig.tight_layout()
+    p = out / "interference.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def _axis(off: np.ndarray) -> np.ndarray:
+    k = int(np.argmax(np.linalg.norm(off, axis=1)))
+    n = np.linalg.norm(off[k])
+    return off[k] / n if n > 0 else np.array([1.0, 0.0, 0.0])
+
+
+def joints_figure(runs, out: Path) -> Path:
+    plt = _plt()
+    r = runs[0]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    names = ["S0", "S1", "E0", "E1", "W0", "W1", "W2"]
+    for i, nm in enumerate(names):
+        ax.plot(r.log["t"], r.log["q"][:, i], lw=2.0 if nm in ("S1", "E1", "W1") else 1.0,
+                label=nm)
+    _shade_obstacle(ax, r)
+    ax.set(xlabel="time (s)", ylabel="joint angle (rad)",
+           title=f"Joint angles, partner {r.seed} (cf. Fig. A1)")
+    ax.legend(ncol=4, fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p = out / "joints.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def trajectories_figure(runs, stage, demos, out: Path) -> Path:
+    plt = _plt()
+    fig, axs = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    labels = ["x (m)", "y (m)", "z (m)", "squeeze (N)"]
+    for d in demos:
+        for i in range(3):
+            axs[i].plot(d.t, d.position[:, i] - d.position[0, i], c="0.7", lw=0.8)
+        axs[3].plot(d.t, d.force, c="0.7", lw=0.8)
+    r = runs[0]
+    sel = r.log["t"] >= r.t_cue
+    t = r.log["t"][sel] - r.t_cue
+    x = r.log["x_d"][sel]
+    for i in range(3):
+        axs[i].plot(t, x[:, i] - x[0, i], c="tab:red", lw=1.5, label="generalised DMP")
+        axs[i].set_ylabel(labels[i] + ", from start")
+    axs[3].plot(t, r.log["f_d"][sel], c="tab:red", lw=1.5, label="generalised force DMP")
+    axs[3].set_ylabel(labels[3])
+    axs[0].plot([], [], c="0.7", label="demonstrations")
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("time from the lift cue (s)")
+    for a in axs:
+        a.grid(alpha=0.3)
+    fig.suptitle("Generalisation of the Carry stage (cf. Fig. C3 c-f)")
+    fig.tight_layout()
+    p = out / "trajectories.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def experiment_figures(name: str, runs, stage, demos, out: Path) -> list[Path]:
+    band = 5.0 if name == "obstacle" else 3.0
+    figs = [force_figure(name, runs, out, band)]
+    if name == "interference":
+        figs.append(interference_figure(runs, out))
+    if name == "obstacle":
+        figs.append(joints_figure(runs, out))
+    if name == "generalize":
+        figs.append(trajectories_figure(runs, stage, demos, out))
+    return figs
