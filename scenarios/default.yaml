@@ -1,6 +1,6 @@
 # The default world: the "Carry" stage of NOTES.md section 5 (Fig. C4b / A1).
 # Baxter's right arm holds a 1 kg box against a person's hands with its EE pad;
-# on the cue at 1 s both carry it 25 cm to the left and 15 cm up in ~6 s; a
+# on the cue at 1 s both carry it 5 cm forward, 25 cm left and 15 cm up in ~6 s; a
 # person's forearm comes at the robot's elbow from the side, is closest from
 # 4 s to 5 s, and leaves by 6.5 s.  All values SI (m, s, kg, N, rad).
 name: default
