@@ -81,3 +81,14 @@ def test_beta_follows_the_nearest_pair(avoid_stack):
         L = pairs[0].distance
         assert stack.last_beta == pytest.approx(
             np.clip((L - 0.1) / 0.2, 0.0, 1.0)) and (expected == 1.0) == (L >= 0.3)
+
+
+def test_posture_reference_can_be_the_grasp_posture(avoid_stack):
+    stack = avoid_stack
+    robot = stack.robot
+    q = robot.neutral() + 0.1
+    stack.set_posture_reference(q)
+    posture = next(wt.task for wt in stack.levels[1] if type(wt.task).__name__ == "PostureTask")
+    np.testing.assert_allclose(posture.reference, q[posture.index])
+    robot.update(q)
+    np.testing.assert_allclose(posture.compute_error(robot), 0.0)

@@ -1,6 +1,14 @@
-"""The main job's built-in default scenario, as far as the core goes.
+"""The main job (``wbc run``) and the kinematic demonstration of the core.
 
-A kinematic run of the paper's stack (``tasks/avoid.yaml``) on Baxter's right
+:func:`run_demo` is the main job on its built-in default scenario
+(``scenarios/default.yaml``), the whole method end to end: teach four Carry
+demonstrations in the simulated world (a 0.8 kg box carried 0.25 m), learn the
+Carry stage (GMR over the demos, then the motion and force DMPs), generalise it
+to the default task (a 1 kg box, so a larger force goal, and another goal),
+then carry the box with force control past a forearm that comes at the elbow at
+4 s, and print a summary.
+
+:func:`run_kinematic_demo` is the core alone: a kinematic run of the paper's stack (``tasks/avoid.yaml``) on Baxter's right
 arm with perfect joint tracking (``q <- q + q' dt``, (A30)): the EE carries a
 box-like path (a 0.25 m arc at constant orientation, as in the "Carry" stage),
 a spherical obstacle (radius 5 cm) approaches the elbow at t = 4 s and leaves
@@ -62,8 +70,70 @@ def sphere_points(center: np.ndarray, radius: float, n: int = 200) -> np.ndarray
     return center + radius * np.c_[np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)]
 
 
-def run_demo(stack: str | None = None, duration: float = 10.0, out: str = "out/run",
-             progress: bool = True) -> int:
+def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
+             progress: bool = True, hook=None, duration: float | None = None,
+             stack: str | Path | None = None) -> int:
+    """The main job; see the module docstring.  ``hook(controller, world)``, if
+    given, is called before the carry starts (e.g. to attach a live view);
+    ``duration`` (s) overrides the scenario's.  ``stack``: the main job runs the
+    paper's stack, ``tasks/avoid.yaml``; another is refused."""
+    from wbc.errors import WbcError
+
+    if stack is not None and Path(stack).resolve() != (ROOT / "tasks" / "avoid.yaml").resolve():
+        raise WbcError(f"the main job runs tasks/avoid.yaml (got --stack {stack}); use "
+                       "wbc.transport.experiments.carry from Python for another stack")
+    from tqdm import tqdm
+
+    from wbc.transport.experiments import carry, learn_from_teaching, metrics
+    from wbc.world.scenario import default_scenario_path, load_scenario
+
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sc = load_scenario(scenario or default_scenario_path())
+    if duration is not None:
+        sc.duration = float(duration)
+    steps = tqdm(total=3, desc="wbc run", disable=not progress, leave=False,
+                 bar_format="{desc}: {n}/{total} {postfix}")
+    steps.set_postfix_str("teaching 4 demonstrations (a 0.8 kg box)")
+    teach = sc.model_copy(deep=True)
+    teach.box.mass = 0.8 * sc.box.mass
+    d = np.asarray(sc.carry.displacement, dtype=float)
+    teach.carry.displacement = tuple(d * np.array([1.0, 1.0, 0.7]))
+    stage, demos = learn_from_teaching(teach, out=out_dir)
+    steps.update()
+    steps.set_postfix_str("generalising and carrying past the obstacle")
+    m_ratio = sc.box.mass / teach.box.mass
+    run = carry(sc, stage, seed=sc.partner.seed, force_control=True, obstacles=True,
+                goal_shift=d, force_scale=m_ratio, **({"hook": hook} if hook else {}))
+    steps.update()
+    met = metrics(run)
+    from wbc.transport.figures import experiment_figures
+
+    figs = experiment_figures("obstacle", [run], stage, demos, out_dir)
+    (out_dir / "metrics.json").write_text(json.dumps(met, indent=2))
+    steps.update()
+    steps.close()
+    print("wbc run: teach, learn, generalise, and carry with force control past an obstacle")
+    print(f"  {'demonstrations taught':40s} {len(demos):10d}")
+    print(f"  {'box mass: taught -> carried':40s} {teach.box.mass:6.2f} -> {sc.box.mass:.2f} kg")
+    print(f"  {'force goal: learned -> generalised':40s} "
+          f"{stage.learned_task.force_goal:6.2f} -> {stage.learned_task.force_goal * m_ratio:.2f} N")
+    print(f"  {'force error, max / rms (F/T sensor)':40s} {met['force_err_max_N']:6.2f} / "
+          f"{met['force_err_rms_N']:.2f} N")
+    print(f"  {'EE deviation from its path, max':40s} {met['ee_dev_max_m'] * 1e3:6.2f} mm")
+    print(f"  {'closest robot-obstacle distance':40s} {met['min_obstacle_dist_m'] * 1e3:6.1f} mm")
+    ev = ", ".join(f"{k}" for k in ("dropped", "crushed") if met[k]) or "none"
+    print(f"  {'box dropped / crushed':40s} {ev:>10s}")
+    print(f"  {'collisions / QP failures':40s} {met['collisions']:4d} / {met['qp_failures']}")
+    print(f"  files: {out_dir / 'metrics.json'}")
+    for f in figs:
+        print(f"         {f}")
+    return 0
+
+
+def run_kinematic_demo(stack: str | None = None, duration: float = 10.0, out: str = "out/kin",
+                       progress: bool = True) -> int:
+    """The core alone: the paper's stack on a kinematic Baxter (see the module docstring)."""
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     L = _simulate(stack, duration, progress, obstacle=True)

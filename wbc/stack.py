@@ -118,6 +118,16 @@ class Stack:
         self._ninf = np.full(n, -np.inf)
         self._ctx = TickContext(self.dt, rank_tol=self.solver.rank_tol)
 
+    def set_posture_reference(self, q: np.ndarray) -> None:
+        """Make ``q`` (rad, all controlled joints) the reference of every posture
+        task (A23): e.g. the grasp posture, so that recovery (β -> 1) brings the
+        arm back to where it was before the obstacle came."""
+        q = np.asarray(q, dtype=float)
+        for lv in self.levels:
+            for wt in lv:
+                if isinstance(wt.task, PostureTask):
+                    wt.task.reference = q[wt.task.index].copy()
+
     def set_dt(self, dt: float) -> None:
         """Change the control period (s) used by the limits and the command (A30)."""
         if not dt > 0:
