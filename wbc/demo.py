@@ -8,14 +8,13 @@ to the default task (a 1 kg box, so a larger force goal, and another goal),
 then carry the box with force control past a forearm that comes at the elbow at
 4 s, and print a summary.
 
-:func:`run_kinematic_demo` is the core alone: a kinematic run of the paper's stack (``tasks/avoid.yaml``) on Baxter's right
-arm with perfect joint tracking (``q <- q + q' dt``, (A30)): the EE carries a
-box-like path (a 0.25 m arc at constant orientation, as in the "Carry" stage),
-a spherical obstacle (radius 5 cm) approaches the elbow at t = 4 s and leaves
-at t = 7 s, the repulsion and posture tasks trade places through β (A29), and
-the hand keeps its path.  Writes ``log.npz``, ``metrics.json`` and figures to
-``--out`` and prints a summary.  Later issues replace the kinematic arm by the
-MuJoCo world and add the learned DMPs and the force controller.
+:func:`run_kinematic_demo` is the core alone: a kinematic run of the paper's
+stack (``tasks/avoid.yaml``) on Baxter's right arm with perfect joint tracking
+(``q <- q + q' dt``, (A30)).  The EE carries a box-like path (a 0.25 m arc at
+constant orientation, as in the "Carry" stage); a spherical obstacle (radius
+5 cm) approaches the elbow at t = 4 s and leaves at t = 7 s; the repulsion and
+posture tasks trade places through β (A29), and the hand keeps its path.  It
+writes ``log.npz``, ``metrics.json`` and figures and prints a summary.
 """
 
 from __future__ import annotations
@@ -116,8 +115,9 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     print("wbc run: teach, learn, generalise, and carry with force control past an obstacle")
     print(f"  {'demonstrations taught':40s} {len(demos):10d}")
     print(f"  {'box mass: taught -> carried':40s} {teach.box.mass:6.2f} -> {sc.box.mass:.2f} kg")
+    f_goal = stage.learned_task.force_goal
     print(f"  {'force goal: learned -> generalised':40s} "
-          f"{stage.learned_task.force_goal:6.2f} -> {stage.learned_task.force_goal * m_ratio:.2f} N")
+          f"{f_goal:6.2f} -> {f_goal * m_ratio:.2f} N")
     print(f"  {'force error, max / rms (F/T sensor)':40s} {met['force_err_max_N']:6.2f} / "
           f"{met['force_err_rms_N']:.2f} N")
     print(f"  {'EE deviation from its path, max':40s} {met['ee_dev_max_m'] * 1e3:6.2f} mm")
