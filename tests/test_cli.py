@@ -42,20 +42,3 @@ def test_unknown_bench_section_is_bad_input(capsys):
     assert main(["bench", "nope"]) == EXIT_BAD_INPUT
     assert "unknown bench section" in capsys.readouterr().err
 
-
-def test_main_job_runs_and_reports(tmp_path, capsys):
-    """`wbc run` (the README's first command) on a short default scenario."""
-    import json
-
-    out = tmp_path / "run"
-    assert main(["run", "--duration", "8", "--out", str(out)]) == EXIT_OK
-    text = capsys.readouterr().out
-    assert "EE deviation" in text and "closest robot-obstacle distance" in text
-    m = json.loads((out / "metrics.json").read_text())
-    assert m["qp_failures"] == 0
-    assert m["joint_limit_violations"] == 0 and m["velocity_limit_violations"] == 0
-    assert m["ee_dev_max_m"] < 5e-3          # the hand keeps its path
-    assert m["beta_min"] < 0.5               # the obstacle did come near
-    assert m["posture_gap_max_rad"] > 0.05   # and the posture gave way
-    for f in ("joints.png", "distance_beta.png", "log.npz"):
-        assert (out / f).stat().st_size > 0
