@@ -136,6 +136,51 @@ def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP) -> di
             "active_points_mean": float(np.mean(n_active)), "q_final": q}
 
 
+def breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict[str, float]:
+    """Where a paper-stack tick goes: the median µs of each step of ``Stack.solve``
+    (kinematics, β, limits, the task rows of each level, the QP levels)."""
+    from wbc.stack import load_stack
+
+    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+    robot = stack.robot
+    q = peers.Q0.copy()
+    robot.update(q)
+    T0 = pin.SE3(robot.ee_pose())
+    obstacles = _obstacles(robot, n_points)
+    ctx = stack._ctx
+    pc = time.perf_counter_ns
+    acc: dict[str, list[int]] = {k: [] for k in ("kinematics", "beta", "limits", "task rows",
+                                                  "QP levels")}
+    gc.disable()
+    try:
+        for k in range(warmup + n_ticks):
+            T, v = _circle(T0, k, stack.dt)
+            robot.update(q)
+            pairs = robot.capsules.closest_pairs(obstacles, max_distance=0.3)[:n_points]
+            stack.pose.set_target(T, v)
+            t0 = pc()
+            robot.update(q)
+            t1 = pc()
+            b = stack.beta(pairs)
+            t2 = pc()
+            ctx.pairs, ctx.beta, ctx.q_ref = pairs, b, None
+            ctx.set_higher(None)
+            cons, _ = stack.constraints(ctx)
+            t3 = pc()
+            levels = stack.level_problems(ctx)
+            t4 = pc()
+            x = stack.solver.solve(levels, cons)
+            t5 = pc()
+            q = q + x * stack.dt
+            if k >= warmup:
+                for name, d in zip(acc, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4),
+                                   strict=True):
+                    acc[name].append(d)
+    finally:
+        gc.enable()
+    return {k: float(np.median(v)) / 1e3 for k, v in acc.items()}
+
+
 def run(quick: bool = False) -> dict:
     n = 500 if quick else 5000
     out = {}
@@ -164,4 +209,8 @@ def run(quick: bool = False) -> dict:
     for name, r in (("wbc_paper_1pt", p1), ("wbc_paper_8pt", p8)):
         print(f"{name:16s} {r['median_us']:8.1f} {r['p99_us']:8.1f}   closest pairs "
               f"{r['distance_us']:.1f} µs apart; {r['active_points_mean']:.1f} active points")
+    bd = breakdown(n // 2)
+    out["paper_1pt_breakdown_us"] = bd
+    print("where a paper-stack tick (1 point) goes, median µs: "
+          + ", ".join(f"{k} {v:.1f}" for k, v in bd.items()))
     return out
