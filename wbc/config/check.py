@@ -1,8 +1,8 @@
 """``wbc check FILE``: validate a configuration file without running anything.
 
 The kind is told from the file's top-level keys: a stack (``levels``), a robot
-description (``controlled_joints``) or a scenario (``scenario`` or ``world``
-keys, once the world exists).  Validation is the same as at load time,
+description (``controlled_joints``), a scenario (``box``) or a perception
+config (``self_filter``).  Validation is the same as at load time,
 including names checked against the robot (joints, frames, links).
 """
 
@@ -19,6 +19,7 @@ KINDS: dict[str, tuple[str, str]] = {
     "stack": ("levels", "wbc.stack:load_stack"),
     "robot": ("controlled_joints", "wbc.robot.model:load_robot"),
     "scenario": ("box", "wbc.world.scenario:load_scenario"),
+    "perception": ("self_filter", "wbc.perception.config:load_perception_config"),
 }
 
 

@@ -1,0 +1,39 @@
+"""`wbc check`: every shipped configuration validates; bad files say what and where."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import ROOT
+from wbc.config.check import check_file
+from wbc.errors import ConfigError
+
+SHIPPED = [("tasks/avoid.yaml", "stack"), ("tasks/basic.yaml", "stack"),
+           ("robots/baxter.yaml", "robot"), ("scenarios/default.yaml", "scenario"),
+           ("tasks/perception.yaml", "perception")]
+
+
+@pytest.mark.parametrize("path, kind", SHIPPED)
+def test_shipped_files_validate(path, kind):
+    assert check_file(ROOT / path) == kind
+
+
+@pytest.mark.parametrize("path, old, new, field", [
+    ("scenarios/default.yaml", "  mass: 1.0", "  mass: heavy", "box.mass"),
+    ("tasks/perception.yaml", "\nvoxel:", "\nvoxl:", "voxl"),
+])
+def test_bad_files_name_the_field(tmp_path, path, old, new, field):
+    text = (ROOT / path).read_text()
+    assert old in text
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace(old, new, 1).replace("../robots", str(ROOT / "robots")))
+    with pytest.raises(ConfigError) as exc:
+        check_file(bad)
+    assert exc.value.field == field and str(bad) in str(exc.value)
+
+
+def test_unknown_kind(tmp_path):
+    f = tmp_path / "x.yaml"
+    f.write_text("hello: 1\n")
+    with pytest.raises(ConfigError, match="cannot tell what this file is"):
+        check_file(f)
