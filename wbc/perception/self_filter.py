@@ -38,6 +38,7 @@ import pinocchio as pin
 
 from wbc.errors import ConfigError
 from wbc.perception.config import CapsuleSpec
+from wbc.robot.capsules import segment_point_distances
 from wbc.robot.model import RobotModel
 
 
@@ -106,34 +107,8 @@ class CapsuleSet:
         return A, B
 
 
-def capsule_distances(A: np.ndarray, B: np.ndarray, radius: np.ndarray, P: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Signed surface distances (C, N) (m) of N points ``P`` (N, 3) to C capsules
-    ``(A, B, radius)``, and the closest segment parameters ``t`` (C, N) in [0, 1].
-
-    The same as :func:`wbc.robot.capsules.segment_point_distances`, computed one
-    coordinate at a time on (C, N) arrays (no (C, N, 3) temporaries): a few
-    times faster for thousands of points.
-    """
-    P = np.asarray(P, dtype=float)
-    AB = B - A
-    denom = np.einsum("ij,ij->i", AB, AB)
-    inv = np.where(denom > 1e-18, 1.0 / np.where(denom > 1e-18, denom, 1.0), 0.0)[:, None]
-    ap = [P[:, k][None, :] - A[:, k][:, None] for k in range(3)]
-    t = ap[0] * AB[:, 0:1]
-    t += ap[1] * AB[:, 1:2]
-    t += ap[2] * AB[:, 2:3]
-    t *= inv
-    np.clip(t, 0.0, 1.0, out=t)
-    d2 = np.zeros_like(t)
-    for k in range(3):
-        e = ap[k]
-        e -= t * AB[:, k:k + 1]
-        e *= e
-        d2 += e
-    d = np.sqrt(d2, out=d2)
-    d -= radius[:, None]
-    return d, t
+#: the capsule model's vectorised distances (one implementation for both)
+capsule_distances = segment_point_distances
 
 
 class StaticLattice:

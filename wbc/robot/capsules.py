@@ -138,13 +138,29 @@ class CapsuleModel:
 
 def segment_point_distances(A: np.ndarray, B: np.ndarray, radius: np.ndarray,
                             P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Signed surface distance (C, N) of N points to C capsules, and the segment
-    parameter ``t`` (C, N) of each point's closest axis point.  Vectorised."""
-    AB = B - A                                         # (C, 3)
+    """Signed surface distances (C, N) (m) of N points ``P`` (N, 3) to C capsules
+    ``(A, B, radius)``, and the closest segment parameters ``t`` (C, N) in [0, 1].
+
+    Vectorised one coordinate at a time on (C, N) arrays (no (C, N, 3)
+    temporaries): a few times faster than the broadcast form for thousands of
+    points (the perception engineer's measurement).
+    """
+    P = np.asarray(P, dtype=float)
+    AB = B - A
     denom = np.einsum("ij,ij->i", AB, AB)
-    denom = np.where(denom > 1e-18, denom, 1.0)
-    AP = P[None, :, :] - A[:, None, :]                 # (C, N, 3)
-    t = np.clip(np.einsum("cnk,ck->cn", AP, AB) / denom[:, None], 0.0, 1.0)
-    diff = AP - t[:, :, None] * AB[:, None, :]
-    d = np.sqrt(np.einsum("cnk,cnk->cn", diff, diff)) - radius[:, None]
+    inv = np.where(denom > 1e-18, 1.0 / np.where(denom > 1e-18, denom, 1.0), 0.0)[:, None]
+    ap = [P[:, k][None, :] - A[:, k][:, None] for k in range(3)]
+    t = ap[0] * AB[:, 0:1]
+    t += ap[1] * AB[:, 1:2]
+    t += ap[2] * AB[:, 2:3]
+    t *= inv
+    np.clip(t, 0.0, 1.0, out=t)
+    d2 = np.zeros_like(t)
+    for k in range(3):
+        e = ap[k]
+        e -= t * AB[:, k:k + 1]
+        e *= e
+        d2 += e
+    d = np.sqrt(d2, out=d2)
+    d -= radius[:, None]
     return d, t
