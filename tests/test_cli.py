@@ -42,3 +42,83 @@ def test_unknown_bench_section_is_bad_input(capsys):
     assert main(["bench", "nope"]) == EXIT_BAD_INPUT
     assert "unknown bench section" in capsys.readouterr().err
 
+
+
+# ------------------------------------------------------------ help, check, errors
+def test_every_command_says_what_it_does_with_an_example(capsys):
+    from wbc.cli import _COMMANDS
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    top = capsys.readouterr().out
+    assert "exit codes:" in top and "130" in top and "examples:" in top
+    for name in _COMMANDS:
+        assert f"\n  {name} " in top
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0
+        text = capsys.readouterr().out
+        assert "Example" in text and f"wbc {name}" in text.split("Example", 1)[1]
+        assert "exit codes:" in text
+    for name in ("run", "experiment"):
+        main_help = _help(name, capsys)
+        assert "--view" in main_help and "--record FILE.html" in main_help
+
+
+def _help(name, capsys) -> str:
+    with pytest.raises(SystemExit):
+        main([name, "--help"])
+    return capsys.readouterr().out
+
+
+def test_check_validates_scenarios_and_perception_configs(capsys):
+    files = [ROOT / "scenarios" / "default.yaml", ROOT / "tasks" / "perception.yaml"]
+    assert main(["check", *map(str, files)]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "default.yaml: ok (scenario, world built)" in out
+    assert "perception.yaml: ok (perception)" in out
+
+
+def test_check_catches_what_only_the_world_knows(tmp_path, capsys):
+    text = (ROOT / "scenarios" / "default.yaml").read_text().replace(
+        "../robots", str(ROOT / "robots"))
+    bad_joint = tmp_path / "bad_joint.yaml"
+    bad_joint.write_text(text.replace("right_s0: -0.4604", "right_sX: -0.4604"))
+    bad_limit = tmp_path / "bad_limit.yaml"
+    bad_limit.write_text(text.replace("right_e1: 1.8352", "right_e1: 4.0"))
+    good = tmp_path / "good.yaml"
+    good.write_text(text)
+    assert main(["check", str(bad_joint), str(good), str(bad_limit)]) == EXIT_BAD_INPUT
+    cap = capsys.readouterr()
+    assert f"{good}: ok (scenario" in cap.out
+    err = cap.err.strip().splitlines()
+    assert len(err) == 2                                     # one line per bad file
+    assert str(bad_joint) in err[0] and "robot.q0.right_sX" in err[0]
+    assert str(bad_limit) in err[1] and "outside the joint limits" in err[1]
+
+
+def test_debug_after_the_command_shows_the_traceback(tmp_path):
+    from wbc.errors import ConfigError
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("levels: 3\n")
+    with pytest.raises(ConfigError):
+        main(["check", "--debug", str(bad)])
+    with pytest.raises(ConfigError):
+        main(["--debug", "check", str(bad)])
+
+
+def test_an_internal_error_is_one_line_that_says_to_use_debug(monkeypatch, capsys):
+    import wbc.cli as cli
+
+    def boom(args):
+        raise RuntimeError("something broke\nacross two lines")
+
+    help_, ex, add, _, desc = cli._COMMANDS["report"]
+    monkeypatch.setitem(cli._COMMANDS, "report", (help_, ex, add, boom, desc))
+    assert main(["report", "x"]) == cli.EXIT_INTERNAL
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "RuntimeError: something broke; across two lines" in err and "--debug" in err
+    with pytest.raises(RuntimeError):
+        main(["report", "x", "--debug"])

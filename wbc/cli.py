@@ -1,8 +1,22 @@
 """The ``wbc`` command line.
 
-Exit codes: 0 success; 1 the job ran but a target or check failed; 2 bad input
-(a configuration or data file, or a command-line argument); 3 an internal error
-(a bug: run again with ``--debug`` for the traceback).
+Sub-commands register themselves with :func:`command` (name, one-line help,
+examples, an optional longer description) and :func:`arguments`.  Every
+sub-command's ``--help`` says what it does, with examples.
+
+Exit codes (also in ``wbc --help``):
+
+====  ======================================================================
+0     success
+1     the job ran but a target or check failed
+2     bad input: a configuration or data file, a command-line argument, a
+      folder or server that is not there (the message says what to fix)
+3     an internal error (a bug: run again with ``--debug`` for the traceback)
+130   interrupted (Ctrl-C); a ``--record`` replay is still written
+====  ======================================================================
+
+Errors are one line, ``wbc COMMAND: error: what is wrong (what to do)``;
+``--debug`` (before or after the sub-command) shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -10,31 +24,47 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from wbc.errors import WbcError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130
 
-#: sub-command name -> (help, example, add_arguments, handler)
+EXIT_CODES = """exit codes:
+  0    success
+  1    the job ran but a target or check failed
+  2    bad input: a configuration or data file, a command-line argument, a folder
+       or server that is not there (the message says what to fix)
+  3    internal error (a bug: run again with --debug for the traceback)
+  130  interrupted (Ctrl-C); a --record replay is still written"""
+
+#: sub-command name -> (help, examples, add_arguments, handler, description)
 _COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None],
-                           Callable[[argparse.Namespace], int]]] = {}
+                           Callable[[argparse.Namespace], int], str | None]] = {}
 
 
-def command(name: str, help: str, example: str):
-    """Register a sub-command: decorate ``handler(args) -> exit code``; its
-    ``add_arguments`` attribute (set by :func:`arguments`) fills the parser."""
+def command(name: str, help: str, example: str, description: str | None = None):
+    """Register a sub-command: decorate ``handler(args) -> exit code``.
+
+    ``help``: one line for ``wbc --help``; ``example``: one or more example
+    command lines (one per line); ``description``: what it does, for
+    ``wbc NAME --help`` (default: ``help``).  The parser is filled by the
+    handler's :func:`arguments`."""
 
     def deco(handler: Callable[[argparse.Namespace], int]):
         add = getattr(handler, "_add_arguments", lambda p: None)
-        _COMMANDS[name] = (help, example, add, handler)
+        _COMMANDS[name] = (help, example, add, handler, description)
         return handler
 
     return deco
 
 
 def arguments(add: Callable[[argparse.ArgumentParser], None]):
+    """Give a sub-command's handler the function that adds its arguments."""
+
     def deco(handler):
         handler._add_arguments = add
         return handler
@@ -42,20 +72,155 @@ def arguments(add: Callable[[argparse.ArgumentParser], None]):
     return deco
 
 
+def _stderr_is_tty() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+# ------------------------------------------------------------ --view / --record
+def _view_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("seeing it (meshcat)")
+    g.add_argument("--view", nargs="?", const="new", default=None, metavar="ZMQ_URL",
+                   help="show the run live in a meshcat page in your browser (its address is "
+                        "printed); the robot with its meshes, box, partner's hands, obstacles, "
+                        "camera points, DMP path and target, admittance offset, force arrow, "
+                        "closest obstacle segment and beta (the elbow's colour). Starts a "
+                        "server, or uses the running meshcat-server at ZMQ_URL "
+                        "(e.g. tcp://127.0.0.1:6000). The view drops frames, it never slows "
+                        "the control loop; at the end the page gets the run as an animation")
+    g.add_argument("--record", metavar="FILE.html", default=None,
+                   help="write the run as a self-contained meshcat replay: one HTML file "
+                        "that opens in any browser, offline (play, scrub, FILE.html#t=4.5)")
+    g.add_argument("--teaching", action="store_true",
+                   help="also record the teaching demonstrations (the live view always "
+                        "shows them)")
+    g.add_argument("--realtime", action="store_true",
+                   help="pace the simulation to the wall clock, to watch it live (the "
+                        "simulation is otherwise faster than real time)")
+
+
+class _TickBars:
+    """One progress bar per carry (on a terminal only): ``on_progress(label, k, n)``."""
+
+    def __init__(self) -> None:
+        self.bar = None
+        self.label = None
+
+    def __call__(self, label: str, k: int, n: int) -> None:
+        from tqdm import tqdm
+
+        if label != self.label or self.bar is None:
+            self.close()
+            self.bar = tqdm(total=n, desc=f"  {label}", unit="tick", leave=False,
+                            file=sys.stderr, mininterval=0.25, disable=None)
+            self.label = label
+        if k % 10 == 9 or k == n - 1:
+            self.bar.update(k + 1 - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+@contextmanager
+def _seeing(args: argparse.Namespace, label: str, scenario: str | None) -> Iterator[None]:
+    """Feed the runs inside the block to ``--view`` / ``--record`` and progress bars."""
+    view_on, record = getattr(args, "view", None), getattr(args, "record", None)
+    bars = _TickBars() if _stderr_is_tty() else None
+    if not (view_on or record or bars or args.realtime):
+        yield
+        return
+    from wbc.viz.feed import Watch
+
+    live = rec = None
+    if view_on or record:
+        from wbc.robot.model import load_robot
+        from wbc.viz.record import Recorder, check_html_path
+        from wbc.viz.robot import RobotDrawing
+        from wbc.world.scenario import default_scenario_path, load_scenario
+
+        if record:
+            check_html_path(record)
+        sc = load_scenario(scenario or default_scenario_path())
+        drawing = RobotDrawing(load_robot(sc.robot_path()))
+        rec = Recorder(drawing, teaching=args.teaching, title=f"wbc {args.command}: {label}")
+        if view_on:
+            from wbc.viz.live import LiveView
+
+            live = LiveView(drawing, zmq_url=None if view_on == "new" else view_on)
+            print(f"wbc {args.command}: live view at {live.url} (open it in a browser)",
+                  file=sys.stderr)
+    watch = Watch([live, rec], label=label, realtime=args.realtime, progress=bars)
+    interrupted = False
+    try:
+        with watch.hooked():
+            yield
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        if bars is not None:
+            bars.close()
+        if rec is not None and record and rec.n_frames:
+            path = rec.save(record)
+            note = " (interrupted: what was recorded)" if interrupted else ""
+            print(f"  replay:  {path}{note}")
+        if live is not None:
+            _end_live(live, rec, args, interrupted)
+
+
+def _end_live(live, rec, args: argparse.Namespace, interrupted: bool) -> None:
+    try:
+        if not interrupted and rec is not None and rec.n_frames:
+            live.replay(rec)
+        if live.error:
+            print(f"wbc {args.command}: warning: the live view stopped: {live.error}",
+                  file=sys.stderr)
+        elif live.server is not None and not interrupted and sys.stdin.isatty():
+            try:
+                input(f"wbc {args.command}: the view at {live.url} replays the run; "
+                      "press Enter to close it ")
+            except EOFError:
+                pass
+    finally:
+        live.close()
+
+
 # --------------------------------------------------------------------------- run
 def _run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--stack", default=None, help="task stack YAML (default: tasks/avoid.yaml)")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds of simulated time")
-    p.add_argument("--out", default="out/run", help="output folder for logs and figures")
+    p.add_argument("--out", default="out/run",
+                   help="output folder: metrics.json, figures, demonstrations, the learned "
+                        "model (default: out/run)")
+    p.add_argument("--scenario", default=None, metavar="FILE",
+                   help="scenario YAML (default: scenarios/default.yaml)")
+    p.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="seconds of simulated time for the carry (default: the scenario's)")
+    p.add_argument("--stack", default=None, metavar="FILE",
+                   help="task stack YAML (the main job runs tasks/avoid.yaml, the paper's)")
+    _view_args(p)
 
 
-@command("run", "run the main job on the built-in default scenario",
-         "wbc run --out out/run")
+@command("run", "run the main job: teach, learn, generalise, carry past an obstacle",
+         "wbc run\nwbc run --out out/run --view\nwbc run --record out/run/replay.html",
+         "Run the main job on the built-in default scenario (scenarios/default.yaml): teach "
+         "four demonstrations of the carry in the simulated world, learn the Carry stage "
+         "(GMR, motion and force DMPs), generalise it to a heavier box and a new goal, and "
+         "carry the box with a simulated partner under force control while a forearm comes "
+         "at the elbow. Prints a summary; writes metrics.json, figures, the demonstrations "
+         "and the learned model to --out.")
 @arguments(_run_args)
 def _cmd_run(args: argparse.Namespace) -> int:
     from wbc.demo import run_demo
 
-    return run_demo(stack=args.stack, duration=args.duration, out=args.out)
+    if args.duration is not None and not args.duration > 0:
+        raise WbcError(f"--duration must be > 0 s (got {args.duration:g})")
+    with _seeing(args, "main job", args.scenario):
+        kw = {"duration": args.duration} if args.duration is not None else {}
+        return run_demo(out=args.out, scenario=args.scenario, stack=args.stack,
+                        progress=_stderr_is_tty(), **kw)
 
 
 # ------------------------------------------------------------------------- bench
@@ -66,7 +231,11 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
 
 
 @command("bench", "run benchmark sections and print their figures",
-         "wbc bench tick --json")
+         "wbc bench tick --json\nwbc bench --quick",
+         "Run benchmark sections and print their figures: tick (one control tick beside "
+         "pink and placo), learning (fitting and stepping beside movement_primitives), "
+         "world (the simulation's real-time factor), perception (a depth frame to closest "
+         "pairs). With --json, stdout is one JSON object and the tables go to stderr.")
 @arguments(_bench_args)
 def _cmd_bench(args: argparse.Namespace) -> int:
     from wbc import bench
@@ -99,90 +268,216 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _experiment_args(p: argparse.ArgumentParser) -> None:
     from wbc.transport.experiments import EXPERIMENTS
 
-    p.add_argument("name", choices=EXPERIMENTS, help="which experiment")
-    p.add_argument("--out", required=True, help="output folder (metrics.json, figures)")
+    p.add_argument("name", choices=EXPERIMENTS, help="which experiment: "
+                   + ", ".join(EXPERIMENTS))
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (metrics.json, figures, the learned model)")
     p.add_argument("--seed", type=int, default=None,
                    help="one partner seed (default: the four partners of Fig. C1, seeds 1-4)")
-    p.add_argument("--scenario", default=None,
+    p.add_argument("--scenario", default=None, metavar="FILE",
                    help="scenario YAML (default: scenarios/default.yaml)")
     p.add_argument("--perception", action="store_true",
                    help="obstacles from the depth camera instead of the world's ground truth")
+    _view_args(p)
 
 
 @command("experiment", "run one of the paper's experiments in the simulated world",
-         "wbc experiment force-control --out out/fc")
+         "wbc experiment force-control --out out/fc\n"
+         "wbc experiment obstacle --out out/obstacle --seed 2 --view\n"
+         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html",
+         "Run one of the paper's experiments in the simulated world: position-only (Fig. "
+         "C1a), force-control (C1b), interference (C1c: the partner presses harder, then eases "
+         "off), generalize (C3, C4a: new start, goal and a heavier box), obstacle (C4b, A1: a "
+         "forearm comes at the elbow). Teaches four demonstrations, learns the Carry stage, "
+         "then carries the box with each partner; writes DIR/metrics.json and figures. "
+         "Summarise several with `wbc report`.")
 @arguments(_experiment_args)
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from wbc.transport.experiments import run_experiment
 
-    res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
-                         progress=lambda m: print(f"  {m} ...", file=sys.stderr))
-    w = res["worst"]
-    print(f"{args.name}: over partners {res['partners']}")
-    for k, v in w.items():
-        print(f"  {k:28s} {v:.4g}" if isinstance(v, float) else f"  {k:28s} {v}")
-    print(f"  metrics: {Path(args.out) / 'metrics.json'}")
-    for f in res["figures"]:
-        print(f"  figure:  {f}")
+    def say(msg: str) -> None:
+        if _stderr_is_tty():
+            from tqdm import tqdm
+
+            tqdm.write(f"  {msg} ...", file=sys.stderr)
+        else:
+            print(f"  {msg} ...", file=sys.stderr)
+
+    with _seeing(args, args.name, args.scenario):
+        res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
+                             progress=say)
+        w = res["worst"]
+        print(f"{args.name}: over partners {res['partners']}")
+        for k, v in w.items():
+            print(f"  {k:28s} {v:.4g}" if isinstance(v, float) else f"  {k:28s} {v}")
+        print(f"  metrics: {Path(args.out) / 'metrics.json'}")
+        for f in res["figures"]:
+            print(f"  figure:  {f}")
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------------ report
+def _report_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dir", metavar="DIR",
+                   help="a result folder (wbc experiment --out / wbc run --out) or a folder "
+                        "of them")
+    p.add_argument("--out", default=None, metavar="FILE.html",
+                   help="the page to write (default: DIR/report.html)")
+    p.add_argument("--link", action="store_true",
+                   help="refer to the figures by relative path instead of embedding them")
+    p.add_argument("--title", default=None, help="the page's title")
+
+
+@command("report", "gather experiments' metrics and figures into one HTML page",
+         "wbc report out\nwbc report out --out out/report.html --link",
+         "Gather the results under DIR (every folder with a metrics.json written by "
+         "`wbc experiment` or `wbc run`) into one HTML page: a metrics table (the worst "
+         "partner of each experiment; force errors coloured against the ±3 N / ±5 N bands, "
+         "drops, crushes, collisions and QP failures red when not zero), then each result's "
+         "per-partner table, figures and recorded replays. The figures are embedded, so the "
+         "page is one file.")
+@arguments(_report_args)
+def _cmd_report(args: argparse.Namespace) -> int:
+    from wbc.report import find_results, write_report
+
+    path = write_report(args.dir, args.out, link=args.link, title=args.title)
+    n = len(find_results(args.dir))
+    print(f"{path}: {n} result(s)")
     return EXIT_OK
 
 
 # ------------------------------------------------------------------------- check
 def _check_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("files", nargs="+", help="stack or robot YAML files to validate")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="stack, robot, scenario or perception YAML files to validate")
+
+
+def _check_one(path: str) -> str:
+    """Validate one file; return what it is (raises :class:`WbcError`)."""
+    from wbc.config.check import KINDS, check_file
+    from wbc.config.loader import load_yaml
+
+    data = load_yaml(path)
+    if isinstance(data, dict) and not any(m in data for m, _ in KINDS.values()):
+        from wbc.perception.config import PerceptionConfig, load_perception_config
+
+        if set(data) & set(PerceptionConfig.model_fields):
+            load_perception_config(path)
+            return "perception"
+    kind = check_file(path)
+    if kind == "scenario":
+        # what only the built world checks: the robot file, q0 against its joints and
+        # limits, the box placement at the pad (no simulation step, no rendering)
+        from wbc.errors import ConfigError
+        from wbc.world.world import World
+
+        try:
+            World(path, camera=False, record=False).close()
+        except WbcError:
+            raise
+        except Exception as exc:
+            raise ConfigError(f"its world cannot be built: {type(exc).__name__}: {exc}",
+                              file=path) from None
+        kind = "scenario, world built"
+    return kind
 
 
 @command("check", "validate configuration files without running anything",
-         "wbc check tasks/avoid.yaml robots/baxter.yaml")
+         "wbc check tasks/avoid.yaml robots/baxter.yaml\nwbc check scenarios/*.yaml",
+         "Validate configuration files without running anything: task stacks (tasks/*.yaml), "
+         "robot descriptions (robots/*.yaml), scenarios (scenarios/*.yaml: also builds the "
+         "world, which checks the robot file, the initial joints against its limits and the "
+         "box placement) and perception configs (tasks/perception.yaml). Each file gets one "
+         "line: ok and its kind, or the error naming the field and the bad value.")
 @arguments(_check_args)
 def _cmd_check(args: argparse.Namespace) -> int:
-    from wbc.config.check import check_file
-
+    bad = 0
     for f in args.files:
-        kind = check_file(f)
+        try:
+            kind = _check_one(f)
+        except WbcError as exc:
+            if args.debug:
+                raise
+            bad += 1
+            print(f"wbc check: error: {_one_line(exc)}", file=sys.stderr)
+            continue
         print(f"{f}: ok ({kind})")
-    return EXIT_OK
+    return EXIT_BAD_INPUT if bad else EXIT_OK
 
 
 # -------------------------------------------------------------------------- main
+def _fill(text: str) -> str:
+    import textwrap
+
+    return textwrap.fill(text, width=79)
+
+
+def _one_line(exc: BaseException) -> str:
+    return "; ".join(s.strip() for s in str(exc).splitlines() if s.strip()) or type(exc).__name__
+
+
 def build_parser() -> argparse.ArgumentParser:
+    lines = [f"  {name:11s} {help_}" for name, (help_, *_rest) in _COMMANDS.items()]
+    examples = [f"  {ex.splitlines()[0]}" for _, ex, *_rest in _COMMANDS.values()]
     parser = argparse.ArgumentParser(
         prog="wbc",
-        description="Whole-body control for human-robot cooperative transport "
-                    "(DMPs + admittance force control + strict-priority QP).",
-        epilog="Exit codes: 0 ok, 1 a check or target failed, 2 bad input, 3 internal error. "
-               "Example: wbc run",
+        description=_fill("Whole-body control for human-robot cooperative transport: a robot "
+                          "and a person carry a box; the robot keeps the squeeze force and "
+                          "moves its elbow away from obstacles (DMPs + admittance force "
+                          "control + a strict-priority QP stack).")
+                    + "\n\ncommands:\n" + "\n".join(lines),
+        epilog="examples:\n" + "\n".join(examples)
+               + "\n  wbc COMMAND --help     what a command does, its options, examples\n\n"
+               + EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, (help_, example, add, _) in _COMMANDS.items():
-        p = sub.add_parser(name, help=help_, description=f"{help_[0].upper()}{help_[1:]}.",
-                           epilog=f"Example: {example}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an error instead of one line")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND",
+                                help="one of the commands above (wbc COMMAND --help)")
+    for name, (help_, example, add, _, description) in _COMMANDS.items():
+        first, *more = example.splitlines()
+        ex = "\n".join([f"Example: {first}", *(f"         {e}" for e in more)])
+        p = sub.add_parser(name,
+                           description=_fill(description or f"{help_[0].upper()}{help_[1:]}."),
+                           epilog=f"{ex}\n\n{EXIT_CODES}",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of an error instead of one line")
         add(p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``wbc`` with ``argv`` (default: the process's arguments); return the exit code."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     if args.command is None:
-        args = parser.parse_args(["run", *(argv or [])])
+        args = parser.parse_args([*argv, "run"])
     handler = _COMMANDS[args.command][3]
     try:
         return handler(args)
     except WbcError as exc:
         if args.debug:
             raise
-        print(f"wbc {args.command}: error: {exc}", file=sys.stderr)
+        print(f"wbc {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        return 130
+        print(f"wbc {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:             # a file or folder we cannot read or write
+        if args.debug:
+            raise
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"wbc {args.command}: error: {exc.strerror or _one_line(exc)}{where} (check the "
+              "path and its permissions)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as exc:  # pragma: no cover - a bug
         if args.debug:
             raise
-        print(f"wbc {args.command}: internal error: {type(exc).__name__}: {exc}\n"
-              "run again with --debug for the traceback", file=sys.stderr)
+        print(f"wbc {args.command}: internal error: {type(exc).__name__}: {_one_line(exc)} "
+              "(a bug; run again with --debug for the traceback)", file=sys.stderr)
         return EXIT_INTERNAL
 
 
