@@ -51,3 +51,14 @@ def fd_jacobian(robot, q: np.ndarray, f, eps: float = 1e-7) -> np.ndarray:
         J[:, k] = (np.asarray(f(), dtype=float) - f0) / eps
     robot.update(q)
     return J
+
+
+def near_elbow(stack, offset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stack's robot at its reference posture, with an obstacle point at
+    ``offset`` (m, world) from the lower elbow: ``(q, ee0, obstacle)``."""
+    robot = stack.robot
+    q = robot.neutral()
+    robot.update(q)
+    ee0 = robot.ee_pose().translation.copy()
+    elbow = robot.frame_pose(robot.frame_id("right_lower_elbow")).translation
+    return q, ee0, elbow + np.asarray(offset, dtype=float)

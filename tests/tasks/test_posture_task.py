@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.conftest import fd_jacobian, random_q
+from tests.conftest import fd_jacobian, near_elbow, random_q
 from wbc.tasks import PostureTask
 
 
@@ -31,11 +31,7 @@ def test_recovery_joints_return_once_the_obstacle_is_gone(avoid_stack):
     back after it leaves, with the EE on its target throughout (Fig. A1)."""
     stack = avoid_stack
     robot = stack.robot
-    q = robot.neutral()
-    robot.update(q)
-    ee0 = robot.ee_pose().translation.copy()
-    elbow = robot.frame_pose(robot.frame_id("right_lower_elbow")).translation
-    obstacle = elbow + np.array([0.0, 0.12, 0.05])
+    q, ee0, obstacle = near_elbow(stack, [0.0, 0.12, 0.05])
     idx = robot.recovery_indices
     dev, ee_err = [], []
     for k in range(900):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import fd_jacobian, random_q
+from tests.conftest import fd_jacobian, near_elbow, random_q
 from wbc.robot.capsules import ClosestPair
 from wbc.tasks import PoseTask, RepulsionTask, TickContext
 from wbc.tasks.repulsion import null_space_basis, repulsion_speed
@@ -97,11 +97,7 @@ def test_distance_grows_under_the_paper_stack(avoid_stack):
     base the scalar fallback still moves the point away."""
     stack = avoid_stack
     robot = stack.robot
-    q = robot.neutral()
-    robot.update(q)
-    ee0 = robot.ee_pose().translation.copy()
-    elbow = robot.frame_pose(robot.frame_id("right_lower_elbow")).translation
-    obstacle = elbow + np.array([0.0, 0.1, 0.08])
+    q, ee0, obstacle = near_elbow(stack, [0.0, 0.1, 0.08])
     dist = []
     for _ in range(200):
         robot.update(q)
