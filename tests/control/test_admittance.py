@@ -130,3 +130,65 @@ def test_bad_gains_and_settings_are_clear_errors():
         AdmittanceGains(K_v=[0, 0, -1.0])
     with pytest.raises(ValueError, match="stale_after"):
         AdmittanceController(stale_after=1.0, stop_after=0.5)
+
+
+def test_expected_force_rate_is_fed_forward():
+    """A ramp of F_d moves the offset at F_d'/k_ff at once, before any error builds."""
+    c = AdmittanceController(rate_stiffness=500.0)
+    c.observe(0.0, 0, [0, 0, 20.0])
+    c.step(0.0, 0.01, F_D)                              # no error, no rate yet
+    c._t_sample = 0.01
+    c.step(0.01, 0.01, F_D + [0, 0, 1.0])               # F_d up 1 N in 10 ms: 100 N/s
+    # state velocity from the 1 N error over one tick, plus the feed-forward 100/500 m/s
+    expected = c.gains.K_f[2] * 1.0 * 0.01 + 100.0 / 500.0
+    assert c.rate[2] == pytest.approx(min(expected, c.max_rate))
+    off = AdmittanceController(rate_stiffness=None)
+    off.observe(0.0, 0, [0, 0, 20.0])
+    off.step(0.0, 0.01, F_D)
+    off._t_sample = 0.01
+    off.step(0.01, 0.01, F_D + [0, 0, 1.0])
+    assert off.rate[2] == pytest.approx(off.gains.K_f[2] * 0.01)
+
+
+def test_pad_closes_in_gently_until_it_touches():
+    """Far below the expected force (no contact yet) the offset moves at most at
+    ``approach_rate``; in contact, at most ``max_rate``; the state does not wind up."""
+    c = AdmittanceController(approach_rate=0.02, max_rate=0.1, max_offset=1.0)
+    c.observe(0.0, 0, [0, 0, 0.0])                      # nothing touched yet
+    for k in range(200):
+        c._t_sample = 0.01 * k
+        c.step(0.01 * k, 0.01, F_D)
+    assert c.rate[2] == pytest.approx(0.02) and abs(c.velocity[2]) <= 0.02 + 1e-12
+    c.observe(2.0, 1, [0, 0, 12.0])                    # now touching (> 50 % of 20 N)
+    c.force[:] = [0, 0, 12.0]
+    for k in range(200):
+        c._t_sample = 2.0 + 0.01 * k
+        c.step(2.0 + 0.01 * k, 0.01, F_D)
+    assert 0.02 < c.rate[2] <= 0.1 + 1e-12
+
+
+def test_gain_scale_makes_a_heavier_virtual_mass():
+    a, b = AdmittanceController(), AdmittanceController()
+    for c in (a, b):
+        c.observe(0.0, 0, [0, 0, 25.0])
+    a.step(0.0, 0.01, F_D)
+    b.step(0.0, 0.01, F_D, gain_scale=0.5)
+    assert b.velocity[2] == pytest.approx(0.5 * a.velocity[2]) and a.velocity[2] < 0
+
+
+def test_rate_is_zero_while_holding():
+    c = AdmittanceController()
+    c.observe(0.0, 0, [0, 0, 30.0])
+    c.step(0.0, 0.01, F_D)
+    assert c.rate[2] != 0.0
+    c.step(0.3, 0.01, F_D)                              # stale: held
+    assert c.status is ForceStatus.STALE and np.all(c.rate == 0.0)
+
+
+def test_new_bounds_are_checked():
+    with pytest.raises(ValueError, match="approach_rate"):
+        AdmittanceController(approach_rate=0.2, max_rate=0.1)
+    with pytest.raises(ValueError, match="rate_stiffness"):
+        AdmittanceController(rate_stiffness=0.0)
+    with pytest.raises(ValueError, match="contact_fraction"):
+        AdmittanceController(contact_fraction=1.0)

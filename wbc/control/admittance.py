@@ -24,9 +24,23 @@ five missed samples) makes the controller hold its offset still (status
 ``STOP``: the caller must bring the robot to a safe stop.  A non-finite sample
 is never used (it counts as missing).
 
-Bounds.  ``|Δx_i| <= max_offset`` (m).  At the bound the offset stops and its
-velocity is zeroed, and integration resumes as soon as the force error points
-back inside, so there is no wind-up; ``saturated`` says when it happens.
+Feed-forward of the expected force rate.  When ``F_d`` changes (the squeeze
+ramped in at the grasp, a force profile that firms up during the carry), the
+offset also moves at ``F_d' / k_ff`` (``rate_stiffness`` ``k_ff``, N/m) on the
+active axes, so the feedback only has to make up for the mismatch between
+``k_ff`` and the true stiffness the arm pushes against.  ``k_ff`` is chosen at
+the stiff end of what the arm meets (the partner's arms in series with the
+arm's own compliance, 100-800 N/m, see :class:`AdmittanceGains`), so the
+feed-forward never over-drives: it does at most the whole move.
+
+Bounds.  ``|Δx_i| <= max_offset`` (m) and ``|Δx_i'| <= max_rate`` (m/s).
+While the measured force is below ``contact_fraction`` of the expected one on
+an active axis (the pad is closing on the box, or has lost it) the rate bound
+is ``approach_rate`` instead: the pad meets the box gently instead of hitting
+it with the speed the force error would give.  At a bound the offset (or its
+rate) stops and the velocity state is clipped with it, and integration resumes
+as soon as the force error points back inside, so there is no wind-up;
+``saturated`` says when the offset bound is reached.
 """
 
 from __future__ import annotations
@@ -50,16 +64,34 @@ class AdmittanceGains:
     """Diagonal gains of (A14-A15), per force-frame axis (x, y, z).
 
     ``K_p`` (1/s²) pulls the offset back to zero, ``K_v`` (1/s) damps it, ``K_f``
-    (m/(N s²)) turns force error into offset acceleration.  Defaults, on the
-    squeeze axis only: against a partner's arm of stiffness ``k`` = 300-1000 N/m
-    (:mod:`wbc.world.partner`), ``K_f k`` = 180-600 1/s² and ``K_v = 40`` 1/s
-    damp it near critically (``2 sqrt(K_f k)`` = 27-49); ``K_p = 1`` 1/s² lets the
-    offset drift home slowly, costing a steady force error of ``K_p/(K_p + K_f
-    k)`` < 0.6 % of the error it corrects.
+    (m/(N s²)) turns force error into offset acceleration.  In mechanical terms
+    the offset is a virtual mass ``1/K_f`` (kg) with damping ``K_v/K_f`` (N s/m)
+    and stiffness ``K_p/K_f`` (N/m) driven by the force error.
+
+    Defaults (squeeze axis only), from the carry in the simulated world
+    (``docs/transport.md`` has the measurements):
+
+    * what the arm pushes against ranges over more than a decade: the box
+      still stuck on its support by friction (the arm's own compliance, about
+      1.8 kN/m along the pad normal at the grasp posture, with the pose task's
+      integral action in series) down to a soft partner's arms once the box is
+      carried (``K (1 - follow_gain)`` = 120-800 N/m, in series with the arm),
+      plus the 2.5-4 kg of the partner's hands and the box;
+    * ``K_f = 0.6`` (a virtual mass of 1.7 kg) is the largest that keeps the
+      stuck-box case free of the limit cycle the F/T sampling, the filter and
+      the servo delays (about 45 ms in all) otherwise give; larger values ring
+      at 10-12 Hz at the grasp;
+    * ``K_v = 20`` 1/s (virtual damping 33 N s/m) sets the low-frequency
+      admittance ``K_f / K_v`` = 0.03 m/(N s): a 1 N error moves the pad by
+      3 cm/s, fast enough to follow the box when it slides off its support;
+      ``K_v = 40`` halved that and left ~1-2 N errors after lift-off, ``K_v``
+      below 15 rings on stiff partners;
+    * ``K_p = 1`` 1/s² lets the offset drift home slowly, at a steady force
+      error of ``K_p / (K_p + K_f k)`` < 2 % of the error it corrects.
     """
 
     K_p: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
-    K_v: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 40.0]))
+    K_v: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 20.0]))
     K_f: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.6]))
     active: np.ndarray = field(default_factory=lambda: np.array([False, False, True]))
 
@@ -75,13 +107,22 @@ class AdmittanceGains:
 class AdmittanceController:
     """(A14-A15) with sensor hold, filter, staleness and bounds; see the module docstring."""
 
-    def __init__(self, gains: AdmittanceGains | None = None, filter_hz: float = 10.0,
-                 max_offset: float = 0.05, stale_after: float = 0.1,
-                 stop_after: float = 0.5) -> None:
+    def __init__(self, gains: AdmittanceGains | None = None, filter_hz: float = 20.0,
+                 max_offset: float = 0.08, stale_after: float = 0.1,
+                 stop_after: float = 0.5, max_rate: float = 0.1,
+                 approach_rate: float = 0.02, contact_fraction: float = 0.5,
+                 rate_stiffness: float | None = 800.0) -> None:
         if not filter_hz > 0:
             raise ValueError(f"filter_hz must be > 0, got {filter_hz}")
         if not max_offset > 0:
             raise ValueError(f"max_offset must be > 0 m, got {max_offset}")
+        if not 0 < approach_rate <= max_rate:
+            raise ValueError(f"need 0 < approach_rate <= max_rate (m/s), got {approach_rate}, "
+                             f"{max_rate}")
+        if not 0 <= contact_fraction < 1:
+            raise ValueError(f"contact_fraction must be in [0, 1), got {contact_fraction}")
+        if rate_stiffness is not None and not rate_stiffness > 0:
+            raise ValueError(f"rate_stiffness must be > 0 N/m or None, got {rate_stiffness}")
         if not 0 < stale_after < stop_after:
             raise ValueError(f"need 0 < stale_after < stop_after, got {stale_after}, {stop_after}")
         self.gains = gains or AdmittanceGains()
@@ -89,12 +130,18 @@ class AdmittanceController:
         self.max_offset = float(max_offset)
         self.stale_after = float(stale_after)
         self.stop_after = float(stop_after)
+        self.max_rate = float(max_rate)
+        self.approach_rate = float(approach_rate)
+        self.contact_fraction = float(contact_fraction)
+        self.rate_stiffness = None if rate_stiffness is None else float(rate_stiffness)
         self.reset()
 
     def reset(self) -> None:
         """Zero the offset, its velocity and the filter."""
         self.offset = np.zeros(3)          # Δx in the force frame (m)
-        self.velocity = np.zeros(3)        # Δx' (m/s)
+        self.velocity = np.zeros(3)        # the velocity state of (A14) (m/s)
+        self.rate = np.zeros(3)            # Δx' actually applied: state + feed-forward, bounded
+        self._F_d_prev: np.ndarray | None = None
         self.force = None                  # filtered F_r (N), force frame
         self._seq = None
         self._t_sample = -math.inf
@@ -121,30 +168,43 @@ class AdmittanceController:
         self._t_sample = t_sample
         return True
 
-    def step(self, t: float, dt: float, F_d: np.ndarray) -> np.ndarray:
+    def step(self, t: float, dt: float, F_d: np.ndarray, gain_scale: float = 1.0) -> np.ndarray:
         """Advance the offset by ``dt`` (s) at time ``t`` towards the expected force
-        ``F_d`` (N, force frame).  Returns ``Δx`` in the force frame (m)."""
+        ``F_d`` (N, force frame).  Returns ``Δx`` in the force frame (m); its rate
+        is :attr:`rate` (m/s), to be fed forward to the motion task.
+        ``gain_scale`` multiplies ``K_f`` for this step (a heavier virtual mass
+        against a stiffer environment, e.g. while the box rests on its support)."""
+        F_d = np.asarray(F_d, dtype=float)
+        F_d_prev, self._F_d_prev = self._F_d_prev, F_d.copy()
         if self.force is None:
             self.status = ForceStatus.NO_SAMPLE
-            return self.offset.copy()
+            return self._hold()
         age = t - self._t_sample
         if age > self.stop_after:
             self.status = ForceStatus.STOP
-            self.velocity[:] = 0.0
-            return self.offset.copy()
+            return self._hold()
         if age > self.stale_after:
             self.status = ForceStatus.STALE
-            self.velocity[:] = 0.0
-            return self.offset.copy()
+            return self._hold()
         self.status = ForceStatus.OK
         g = self.gains
-        err = self.force - np.asarray(F_d, dtype=float)          # F_r - F_d
-        acc = -g.K_p * self.offset - g.K_v * self.velocity - g.K_f * err
-        acc[~g.active] = 0.0
+        on = g.active
+        err = self.force - F_d                                    # F_r - F_d
+        acc = -g.K_p * self.offset - g.K_v * self.velocity - gain_scale * g.K_f * err
+        acc[~on] = 0.0
         # semi-implicit Euler: velocity first, then position
         self.velocity += acc * dt
-        self.velocity[~g.active] = 0.0
-        new = self.offset + self.velocity * dt
+        self.velocity[~on] = 0.0
+        rate = self.velocity.copy()
+        if self.rate_stiffness is not None and F_d_prev is not None and dt > 0:
+            rate[on] += (F_d[on] - F_d_prev[on]) / dt / self.rate_stiffness
+        touching = np.all(np.abs(self.force[on]) >= self.contact_fraction * np.abs(F_d[on]))
+        vlim = self.max_rate if touching else self.approach_rate
+        fast = np.abs(rate) > vlim
+        if fast.any():                                            # rate bound, no wind-up
+            rate = np.clip(rate, -vlim, vlim)
+            self.velocity = np.clip(self.velocity, -vlim, vlim)
+        new = self.offset + rate * dt
         lim = self.max_offset
         over = np.abs(new) > lim
         # anti-windup: stop at the bound, and keep no velocity pushing outwards
@@ -152,7 +212,14 @@ class AdmittanceController:
         if over.any():
             new = np.clip(new, -lim, lim)
             self.velocity[over] = 0.0
+            rate[over] = 0.0
         self.offset = new
+        self.rate = rate
+        return self.offset.copy()
+
+    def _hold(self) -> np.ndarray:
+        self.velocity[:] = 0.0
+        self.rate = np.zeros(3)
         return self.offset.copy()
 
     def world_offset(self, R_force_frame: np.ndarray) -> np.ndarray:

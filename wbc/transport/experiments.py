@@ -21,6 +21,7 @@ offset (the target it was asked to follow), from the measured joints.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,12 @@ from pathlib import Path
 import numpy as np
 
 EXPERIMENTS = ("position-only", "force-control", "interference", "generalize", "obstacle")
+#: the carry's repulsion speed ``v_max`` (m/s, A.3), set on the stack of ``tasks/avoid.yaml``
+#: (which keeps the core's 0.25): the scenario's forearm closes on the elbow at up to
+#: 0.7 m/s, and Baxter's one redundant DOF needs ~0.5 rad of shoulder and wrist to clear
+#: 10 cm; at 0.25 m/s the elbow came to 9 cm of it, at 0.45 it stays beyond 10 cm
+#: (docs/transport.md)
+CARRY_REPULSION_SPEED = 0.45
 PARTNERS = (1, 2, 3, 4)
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -44,6 +51,9 @@ class CarryRun:
     t_end: float
     joint_limits: tuple[np.ndarray, np.ndarray]
     L_min: float
+    grasp_ramp: float = 0.5
+    #: the scripted interference: (start, delta N, rise s, hold s) each
+    interference: tuple[tuple[float, float, float, float], ...] = ()
 
 
 def _scenario(path: str | Path | None):
@@ -66,8 +76,17 @@ def learn_from_teaching(sc, seed: int = 0, out: Path | None = None):
 
 def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
           start: np.ndarray | None = None, goal_shift: np.ndarray | None = None,
-          force_scale: float = 1.0, perception: bool = False) -> CarryRun:
-    """One carry in ``sc`` with partner ``seed``; returns the logs."""
+          force_scale: float = 1.0, perception: bool = False,
+          hook: Callable | None = None, perception_pad: float = 0.0) -> CarryRun:
+    """One carry in ``sc`` with partner ``seed``; returns the logs.
+
+    ``goal_shift`` (m, world): the carry's displacement (default: the learned
+    one); ``force_scale``: the force DMP's start and goal are scaled by it (a
+    heavier box); ``perception``: obstacles from the depth camera instead of
+    the world's ground truth, with every perceived distance shrunk by
+    ``perception_pad`` (m; :class:`~wbc.transport.sources.PaddedObstacles`);
+    ``hook(controller, world)`` is called before the carry starts (e.g. to
+    attach a live view)."""
     from wbc.control.admittance import AdmittanceController
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
@@ -82,6 +101,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
         s.camera.enabled = False
     world = World(s)
     stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+    if stack.repulsion is not None:
+        stack.repulsion.v_max = CARRY_REPULSION_SPEED
     model = stack.robot
     model.update(world.robot.joint_state().q)
     p0 = model.ee_pose().translation.copy()
@@ -96,29 +117,89 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
 
             source = PerceptionSource.from_config(world.robot, model,
                                                   ROOT / "tasks" / "perception.yaml")
+            if perception_pad > 0:
+                from wbc.transport.sources import PaddedObstacles
+
+                source = PaddedObstacles(source, perception_pad)
         else:
             source = TruthObstacles(world.truth)
     ctrl = CarryController(world.robot, stack, stage,
                            admittance=AdmittanceController() if force_control else None,
                            obstacles=source, start_time=s.carry.start_time)
+    if hook is not None:
+        hook(ctrl, world)
     log = ctrl.run(s.duration).arrays()
     run = CarryRun(seed, log, world.truth.history(), list(world.truth.events), s.carry.start_time,
                    s.carry.start_time + stage.duration + 0.5,
                    (model.limits.q_min, model.limits.q_max),
-                   stack.repulsion.L_min if stack.repulsion else 0.1)
+                   stack.repulsion.L_min if stack.repulsion else 0.1, ctrl.grasp_ramp,
+                   tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference))
     world.close()
     return run
 
 
+def force_samples(run: CarryRun) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The F/T sensor's samples of a run, each once: their times (s), the
+    squeeze they read (N) and the expected force at those times (N)."""
+    L = run.log
+    ft, fr = L["f_t"], L["f_raw"]
+    ok = np.isfinite(ft) & np.isfinite(fr)
+    t_s, first = np.unique(ft[ok], return_index=True)
+    f_s = fr[ok][first]
+    f_d = np.interp(t_s, L["t"], L["f_d"])
+    return t_s, f_s, f_d
+
+
+def contact_dropouts(run: CarryRun, t_s: np.ndarray, ratio: float = 0.5,
+                     half_window: int = 3) -> np.ndarray:
+    """Which F/T samples (at times ``t_s``) fell on a *contact dropout*: the
+    world's true pad-box normal force (ground truth, recorded at every F/T
+    sample) below ``ratio`` of the median of its ``half_window`` neighbours on
+    each side while those squeeze the box (> 2 N).  In MuJoCo the squeezed
+    box's contact with the pad (box on box, the contact points at the pad's
+    edges) can vanish for a single 2 ms step; the sensor then reads ~0 N for one
+    sample although nothing let go (docs/transport.md)."""
+    h = run.history
+    P = np.interp(t_s, h["t"], h["pad_force"])
+    n = len(P)
+    out = np.zeros(n, dtype=bool)
+    for i in range(n):
+        nb = np.r_[P[max(0, i - half_window):i], P[i + 1:i + 1 + half_window]]
+        if nb.size:
+            ref = float(np.median(nb))
+            out[i] = ref > 2.0 and P[i] < ratio * ref
+    return out
+
+
 def metrics(run: CarryRun, interference: bool = False) -> dict:
-    """The per-partner metrics of the issue (SI units)."""
+    """The per-partner metrics of the issue (SI units); see the module docstring.
+
+    Force errors are on the F/T sensor's own samples (50 Hz, each once, noise
+    and bias included, as the paper plots them) against the expected force at
+    the sample's time, over the carry: from the lift cue to the end of the
+    stage + 0.5 s.  The grasp before the cue (the pad squeezing in while the
+    box rests on its support) is not part of the carry; its error after the
+    squeeze-in ramp is reported apart (``grasp_force_err_max_N``), and so is
+    the carry's error from 0.5 s after the box left its support
+    (``carried_force_err_max_N``; ``lift_off_s`` is when it left, from the
+    world's events), to show how much of the error is the lift-off.
+    """
     L = run.log
     t = L["t"]
-    sel = (t >= run.t_cue) & (t <= run.t_end) & np.isfinite(L["f_raw"])
-    err = L["f_raw"][sel] - L["f_d"][sel]
+    t_s, f_s, f_d = force_samples(run)
+    err_all = f_s - f_d
+    in_carry = (t_s >= run.t_cue) & (t_s <= run.t_end)
+    err = err_all[in_carry]
+    drop = contact_dropouts(run, t_s)
+    sel = (t >= run.t_cue) & (t <= run.t_end)
     dev = np.linalg.norm(L["ee"] - L["x_d"] - L["offset"], axis=1)[sel]
     kinds = [e.kind for e in run.events]
+    lift = next((e.time for e in run.events if e.kind == "lift"), None)
     lo, hi = run.joint_limits
+
+    def emax(mask: np.ndarray) -> float:
+        return float(np.max(np.abs(err_all[mask]))) if mask.any() else float("nan")
+
     out = {
         "force_err_max_N": float(np.max(np.abs(err))),
         "force_err_rms_N": float(np.sqrt(np.mean(err ** 2))),
@@ -127,24 +208,67 @@ def metrics(run: CarryRun, interference: bool = False) -> dict:
         "dropped": "drop" in kinds,
         "crushed": "crush" in kinds,
         "collisions": kinds.count("collision"),
+        "slips": kinds.count("slip"),
         "joint_limit_violations": int(np.sum((L["q"] < lo - 1e-6) | (L["q"] > hi + 1e-6))),
         "qp_failures": int(np.sum(~L["ok"].astype(bool))),
+        "contact_dropouts": int(np.sum(drop & in_carry)),
+        "force_err_max_no_dropout_N": emax(in_carry & ~drop),
+        "lift_off_s": float(lift) if lift is not None else float("nan"),
+        "carried_force_err_max_N": emax(in_carry & (t_s >= (lift if lift else run.t_cue) + 0.5)),
+        "grasp_force_err_max_N": emax((t_s >= run.grasp_ramp) & (t_s < run.t_cue)),
     }
     if interference:
-        h = run.history
-        push = np.interp(t[sel], h["t"], h["intended_force"])
-        # the arm's yield: how far it backs off along the squeeze axis (m)
-        R_dir = _squeeze_axis(L)
-        yield_ = -(L["offset"][sel] @ R_dir)
-        out["push_yield_correlation"] = float(np.corrcoef(push, yield_)[0, 1])
+        out.update(interference_metrics(run))
     return out
 
 
-def _squeeze_axis(L: dict) -> np.ndarray:
-    off = L["offset"]
-    k = int(np.argmax(np.linalg.norm(off, axis=1)))
-    n = np.linalg.norm(off[k])
-    return off[k] / n if n > 0 else np.array([1.0, 0.0, 0.0])
+def interference_metrics(run: CarryRun) -> dict:
+    """Fig. C1c: does the arm yield when the partner presses and close in when
+    they ease off?  Over the scripted interference (from 0.5 s before the first
+    to 1 s after the last): the correlation between the partner's intended
+    squeeze (N) and the arm's yield, ``-offset_n`` (m, its back-off along the
+    squeeze axis); and, per scripted change, how far the arm moved (mm, the
+    extreme during the hold against the mean of the 0.5 s before it; > 0 backs
+    off for a press, closes in for an ease)."""
+    L, h = run.log, run.history
+    t = L["t"]
+    if not run.interference:
+        return {"push_yield_correlation": float("nan")}
+    a = run.interference[0][0] - 0.5
+    b = max(s0 + 2 * r + hd for s0, _, r, hd in run.interference) + 1.0
+    w = (t >= a) & (t <= b)
+    push = np.interp(t[w], h["t"], h["intended_force"])
+    yield_ = -L["offset_n"][w]
+    out = {"push_yield_correlation": float(np.corrcoef(push, yield_)[0, 1])}
+    for k, (s0, delta, rise, hold) in enumerate(run.interference):
+        base = float(np.mean(L["offset_n"][(t >= s0 - 0.5) & (t < s0)]))
+        held = L["offset_n"][(t >= s0 + rise) & (t <= s0 + rise + hold)]
+        moved = (base - held.min()) if delta > 0 else (held.max() - base)
+        out[f"{'press' if delta > 0 else 'ease'}_{k + 1}_response_mm"] = float(moved * 1e3)
+    return out
+
+
+#: metrics whose worst case is the smallest
+_SMALLEST_WORST = ("min_obstacle_dist_m", "push_yield_correlation", "press_1_response_mm",
+                   "ease_2_response_mm")
+
+
+def _worst(per: dict[str, dict]) -> dict:
+    """The worst partner's value of every metric: the largest error, the
+    smallest distance or correlation, any event."""
+    out: dict = {}
+    for k, v0 in next(iter(per.values())).items():
+        vals = [p[k] for p in per.values()]
+        if isinstance(v0, bool):
+            out[k] = any(vals)
+        elif all(isinstance(v, (int, float)) and not math.isnan(v) for v in vals) or \
+                any(isinstance(v, int) for v in vals):
+            out[k] = min(vals) if k in _SMALLEST_WORST else max(vals)
+        else:
+            good = [v for v in vals if not math.isnan(v)]
+            out[k] = (min(good) if k in _SMALLEST_WORST else max(good)) if good \
+                else float("nan")
+    return out
 
 
 def run_experiment(name: str, out: str | Path, seed: int | None = None,
@@ -159,13 +283,16 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda msg: None)
     sc = _scenario(scenario)
+    say("teaching 4 demonstrations")
+    stage, demos = learn_from_teaching(sc, out=out)     # in the scenario as it is
     if name == "interference":
         from wbc.world.scenario import Interference
 
-        sc.partner.interference = [Interference(start=3.0, delta=8.0, rise=0.4, hold=1.0),
-                                   Interference(start=5.5, delta=-6.0, rise=0.4, hold=1.0)]
-    say("teaching 4 demonstrations")
-    stage, demos = learn_from_teaching(sc, out=out)
+        # the partner's push changes only in the carries; after the squeeze has firmed
+        # up (the teacher's grip: 0.6 + 2.5 s after the cue at 1 s)
+        sc = sc.model_copy(deep=True)
+        sc.partner.interference = [Interference(start=4.2, delta=8.0, rise=0.4, hold=1.0),
+                                   Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
     seeds = (seed,) if seed is not None else PARTNERS
     kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
               perception=perception)
@@ -177,11 +304,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
         say(f"carrying with partner {s_}")
         runs.append(carry(sc, stage, seed=s_, **kw))
     per = {f"partner_{r.seed}": metrics(r, name == "interference") for r in runs}
-    summary = {k: (max(p[k] for p in per.values()) if not k.startswith("min")
-                   else min(p[k] for p in per.values()))
-               for k in next(iter(per.values())) if k not in ("dropped", "crushed")}
-    summary["dropped"] = any(p["dropped"] for p in per.values())
-    summary["crushed"] = any(p["crushed"] for p in per.values())
+    summary = _worst(per)
     result = {"experiment": name, "partners": list(seeds), "per_partner": per,
               "worst": summary}
     (out / "metrics.json").write_text(json.dumps(result, indent=2))

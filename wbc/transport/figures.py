@@ -59,11 +59,12 @@ def interference_figure(runs, out: Path) -> Path:
     for r in runs:
         h = r.history
         axs[0].plot(h["t"], h["intended_force"], lw=1, label=f"partner {r.seed} push")
-        off = r.log["offset"]
-        axs[1].plot(r.log["t"], np.linalg.norm(off, axis=1) * np.sign(off @ _axis(off)) * 1e3,
-                    lw=1, label=f"partner {r.seed}")
-    axs[0].set(ylabel="partner's intended squeeze (N)")
-    axs[1].set(ylabel="arm offset along the squeeze axis (mm)", xlabel="time (s)")
+        axs[1].plot(r.log["t"], r.log["offset_n"] * 1e3, lw=1, label=f"partner {r.seed}")
+    for a in axs:
+        for s0, _, rise, hold in (runs[0].interference if runs else ()):
+            a.axvspan(s0, s0 + 2 * rise + hold, color="0.9")
+    axs[0].set(ylabel="partner's intended\nsqueeze (N)")
+    axs[1].set(ylabel="arm offset along the\nsqueeze axis (mm, + closes in)", xlabel="time (s)")
     for a in axs:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
@@ -73,12 +74,6 @@ def interference_figure(runs, out: Path) -> Path:
     fig.savefig(p, dpi=110)
     plt.close(fig)
     return p
-
-
-def _axis(off: np.ndarray) -> np.ndarray:
-    k = int(np.argmax(np.linalg.norm(off, axis=1)))
-    n = np.linalg.norm(off[k])
-    return off[k] / n if n > 0 else np.array([1.0, 0.0, 0.0])
 
 
 def joints_figure(runs, out: Path) -> Path:

@@ -7,12 +7,19 @@ Every tick (100 Hz by default, Baxter's), :class:`CarryController`:
 2. steps the stage primitive: the DMP target position and velocity (world) and
    the expected squeeze force (N), on one phase;
 3. runs the admittance controller (A14-A15) on the squeeze axis, turning the
-   force error into the offset ``Δx`` of the EE target (world);
+   force error into the offset ``Δx`` of the EE target (world) and its rate
+   ``Δx'``; before the cue the expected force is ramped in from zero over
+   ``grasp_ramp`` s (minimum jerk) so the pad squeezes in instead of striking
+   the box, and the admittance's force gain is scaled by ``grasp_gain``: the
+   box resting on its support is held there by friction, the stiffest thing
+   the arm pushes against (its own compliance, ~1.8 kN/m, with the pose task's
+   integral action in series), where the carry's gain rings at 10-12 Hz;
 4. gets the closest robot-obstacle pairs from its :class:`ObstacleSource`
    (a stale camera slows the stage down, and at worst holds the arm still);
-5. solves the stack (EE pose at ``x^_d = x_d + Δx``; repulsion and posture
-   blended by β) and sends ``θ_d = θ + q' dt`` (A30) with ``q'`` as velocity
-   feed-forward.
+5. solves the stack (EE pose at ``x^_d = x_d + Δx`` with the feed-forward
+   ``x^_d' = x_d' + Δx'``, so the arm follows the offset without the pose
+   task's ``1/K_e`` lag; repulsion and posture blended by β) and sends
+   ``θ_d = θ + q' dt`` (A30) with ``q'`` as velocity feed-forward.
 
 Which ``θ``.  A position servo lags its target and gives way under load (the
 squeeze and the box's weight deflect Baxter's joints by ~0.03 rad);
@@ -24,7 +31,12 @@ is integrated from the previous one, ``θ_d = θ_c + q' dt``, ``θ_c <- θ_d``: 
 EE error then has integral action, and lag and deflection no longer leave a
 steady error.  ``θ_c`` is pulled back to the measured joints when they differ
 by more than ``resync`` rad (the arm blocked or pushed), so it never winds up.
-``integrate="measured"`` is the literal (A30).
+``integrate="measured"`` is the literal (A30).  The integral gain is the pose
+task's ``K_e`` (5 1/s, the stack's) plus ``sag_gain`` (5 1/s) on the EE
+position error, added to the target's feed-forward velocity: at 5 1/s alone
+the sag under the box's weight as it is lifted, and the change of sag as an
+avoidance moves the arm, left 6-10 mm of EE deviation for ~0.5 s; at 10 1/s
+it stays under 5 mm.
 
 The EE orientation is held at the grasp orientation (the paper keeps it
 constant).  Before ``start_time`` the stage holds its start (the grasp); after
@@ -63,6 +75,12 @@ class ObstacleSource(Protocol):
         ...
 
 
+def _min_jerk(s: float) -> float:
+    """Minimum-jerk profile on [0, 1]: ``10 s^3 - 15 s^4 + 6 s^5``."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
 class NoObstacles:
     """An obstacle source that never sees anything (and never slows the carry)."""
 
@@ -78,10 +96,11 @@ class ControlLog:
 
     ``ee`` the EE position from the controller's model at the measured joints;
     ``x_d`` the DMP target, ``offset`` the admittance offset (so the commanded
-    target is ``x_d + offset``); ``f_d`` the expected squeeze, ``f_meas`` the
+    target is ``x_d + offset``) and ``offset_n`` its component along the
+    squeeze axis (m, > 0 towards the box); ``f_d`` the expected squeeze, ``f_meas`` the
     filtered measured squeeze, ``f_raw`` the latest raw F/T sample's squeeze
-    (N); ``beta``, ``min_dist`` (m, inf without obstacle), ``ok`` (the QP
-    solved), ``force_status``.
+    (N) and ``f_t`` the time that sample was taken (s); ``beta``, ``min_dist``
+    (m, inf without obstacle), ``ok`` (the QP solved), ``force_status``.
     """
 
     t: list[float] = field(default_factory=list)
@@ -90,9 +109,11 @@ class ControlLog:
     ee: list[np.ndarray] = field(default_factory=list)
     x_d: list[np.ndarray] = field(default_factory=list)
     offset: list[np.ndarray] = field(default_factory=list)
+    offset_n: list[float] = field(default_factory=list)
     f_d: list[float] = field(default_factory=list)
     f_meas: list[float] = field(default_factory=list)
     f_raw: list[float] = field(default_factory=list)
+    f_t: list[float] = field(default_factory=list)
     beta: list[float] = field(default_factory=list)
     min_dist: list[float] = field(default_factory=list)
     ok: list[bool] = field(default_factory=list)
@@ -102,8 +123,9 @@ class ControlLog:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log as numpy arrays."""
-        keys = ("t", "q", "q_cmd", "ee", "x_d", "offset", "f_d", "f_meas", "f_raw", "beta",
-                "min_dist", "ok")
+        keys = ("t", "q", "q_cmd", "ee", "x_d", "offset", "offset_n", "f_d", "f_meas", "f_raw",
+                "f_t",
+                "beta", "min_dist", "ok")
         return {k: np.asarray(getattr(self, k)) for k in keys}
 
 
@@ -119,13 +141,42 @@ class CarryController:
         obstacles: where obstacle pairs come from (default: none).
         rate: control rate (Hz).
         start_time: when the stage starts (s, the "lift" cue).
+        integrate: ``"command"`` (default) or ``"measured"``: what ``θ`` the
+            command is integrated from (see the module docstring).
+        resync: rad; the integrated command is pulled back to the measured
+            joints when they differ by more than this.
+        grasp_ramp: s, the expected force is ramped in over this from the start.
+        grasp_gain: the admittance's force gain is scaled by this before the cue.
+        posture_reference: the reference of the posture task (A22-A23):
+            ``"track"`` (default) the measured posture whenever no obstacle is
+            within ``L_max`` (β = 1), held while one is, so the posture task asks
+            for nothing in free space and brings the arm back to where it was
+            when the obstacle came; ``"hold"`` the robot description's
+            reference posture in free space, the posture at the obstacle's
+            arrival while one is near; ``"grasp"`` the posture at the first
+            tick; ``"model"`` the robot description's reference posture.
     """
 
     def __init__(self, robot: RobotInterface, stack: Stack, stage: StagePrimitive, *,
                  admittance: AdmittanceController | None = None,
                  obstacles: ObstacleSource | None = None, rate: float = 100.0,
                  start_time: float = 1.0, integrate: str = "command",
-                 resync: float = 0.1) -> None:
+                 resync: float = 0.1, grasp_ramp: float = 0.5, grasp_gain: float = 0.5,
+                 posture_reference: str = "track", sag_gain: float = 5.0) -> None:
+        if not sag_gain >= 0:
+            raise ValueError(f"sag_gain must be >= 0 1/s, got {sag_gain}")
+        self.sag_gain = float(sag_gain)
+        if posture_reference not in ("hold", "track", "grasp", "model"):
+            raise ValueError("posture_reference must be 'hold', 'track', 'grasp' or 'model', "
+                             f"got {posture_reference!r}")
+        self._free = True
+        self.posture_reference = posture_reference
+        if not grasp_ramp >= 0:
+            raise ValueError(f"grasp_ramp must be >= 0 s, got {grasp_ramp}")
+        if not 0 < grasp_gain <= 1:
+            raise ValueError(f"grasp_gain must be in (0, 1], got {grasp_gain}")
+        self.grasp_ramp = float(grasp_ramp)
+        self.grasp_gain = float(grasp_gain)
         if integrate not in ("command", "measured"):
             raise ValueError(f"integrate must be 'command' or 'measured', got {integrate!r}")
         self.integrate = integrate
@@ -192,7 +243,11 @@ class CarryController:
             scale = float(getattr(self.obstacles, "speed_scale", 1.0))
             sample, moving = self._sample(t, scale)
             f_d = float(sample.force)
+            if self.grasp_ramp > 0 and t - t0 < self.grasp_ramp:
+                f_d *= _min_jerk((t - t0) / self.grasp_ramp)
             offset_w = np.zeros(3)
+            offset_v = np.zeros(3)
+            offset_n = 0.0
             status = "off"
             f_meas = float("nan")
             if ws is not None:
@@ -200,8 +255,11 @@ class CarryController:
             if adm is not None:
                 if ws is not None:
                     adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
-                off = adm.step(t, self.dt, np.array([0.0, 0.0, f_d]))
+                gs = self.grasp_gain if t < self.start_time else 1.0
+                off = adm.step(t, self.dt, np.array([0.0, 0.0, f_d]), gs)
                 offset_w = R @ off
+                offset_n = float(off[2])
+                offset_v = R @ adm.rate
                 status = adm.status.value
                 if adm.force is not None:
                     f_meas = float(adm.force[2])
@@ -209,14 +267,28 @@ class CarryController:
                     log.stopped = f"force sensor silent for {adm.stop_after} s at t = {t:.2f} s"
                     robot.command(q_meas)
                     break
-            vel = np.r_[np.asarray(sample.velocity) * scale, 0.0, 0.0, 0.0] if moving \
-                else np.zeros(6)
+            vel = np.zeros(6)
+            if moving:
+                vel[:3] = np.asarray(sample.velocity) * scale
+            vel[:3] += offset_v            # x^_d' = x_d' + Δx' (A17 with the offset)
+            if self.integrate == "command":
+                # the integral action on the arm's sag: the position error is taken up
+                # at K_e + sag_gain (see the module docstring)
+                vel[:3] += self.sag_gain * (np.asarray(sample.position) + offset_w - ee_meas)
             stack.pose.set_target(pin.SE3(R, np.asarray(sample.position)), vel)
             stack.pose.set_offset(offset_w)
             if scale <= 0.0 or (adm is not None and adm.status is ForceStatus.STALE):
                 cmd_q, cmd_dq, ok = self._q_c.copy(), np.zeros_like(q), True   # hold still
                 beta = stack.last_beta
             else:
+                free = stack.last_beta >= 1.0       # no obstacle within L_max last tick
+                mode = self.posture_reference
+                if mode == "track" and free or mode == "grasp" and k == 0 or \
+                        mode == "hold" and not free and self._free:
+                    stack.set_posture_reference(q)     # (A23): where recovery returns to
+                elif mode == "hold" and free and not self._free:
+                    stack.set_posture_reference(model.q_ref)
+                self._free = free
                 cmd = stack.step(q, pairs, q_ref=self._q_c)
                 cmd_q, cmd_dq, ok, beta = cmd.q_target, cmd.q_dot, cmd.ok, cmd.beta
                 if not cmd.ok:
@@ -229,9 +301,11 @@ class CarryController:
             log.ee.append(ee_meas)
             log.x_d.append(np.asarray(sample.position, dtype=float).copy())
             log.offset.append(offset_w)
+            log.offset_n.append(offset_n)
             log.f_d.append(f_d)
             log.f_meas.append(f_meas)
             log.f_raw.append(ws.squeeze if ws is not None else float("nan"))
+            log.f_t.append(ws.t if ws is not None else float("nan"))
             log.beta.append(beta)
             log.min_dist.append(min((p.distance for p in pairs), default=float("inf")))
             log.ok.append(ok)

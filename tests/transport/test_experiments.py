@@ -1,0 +1,116 @@
+"""The experiments and their metrics (wbc.transport.experiments)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from wbc.transport.experiments import (
+    CarryRun,
+    _worst,
+    contact_dropouts,
+    force_samples,
+    interference_metrics,
+    metrics,
+    run_experiment,
+)
+
+
+def _run(f_raw=None, interference=(), offset_n=None, pad=None, events=()):
+    """A synthetic 100 Hz run of 4 s: cue at 1 s, carry until 3.5 s, F/T at 50 Hz."""
+    from wbc.world.events import Event
+
+    t = np.round(np.arange(0, 4.0, 0.01), 10)
+    n = t.size
+    f_t = np.floor(t / 0.02 + 1e-9) * 0.02            # the latest 50 Hz sample
+    f_d = np.full(n, 10.0)
+    if f_raw is None:
+        f_raw = f_d + 0.5 * np.sin(2 * np.pi * f_t)   # held between samples, like the sensor
+    off_n = np.zeros(n) if offset_n is None else offset_n
+    log = {"t": t, "f_t": f_t, "f_raw": f_raw, "f_d": f_d, "f_meas": f_raw,
+           "ee": np.zeros((n, 3)), "x_d": np.zeros((n, 3)), "offset": np.zeros((n, 3)),
+           "offset_n": off_n, "q": np.zeros((n, 7)), "ok": np.ones(n, bool),
+           "beta": np.ones(n), "min_dist": np.full(n, np.inf)}
+    log["ee"][:, 0] = 0.002                            # a 2 mm deviation
+    th = np.round(np.arange(0, 4.0, 0.02), 10)
+    hist = {"t": th, "pad_force": np.full(th.size, 10.0) if pad is None else pad,
+            "min_distance": np.full(th.size, np.inf),
+            "intended_force": 10.0 + np.interp(th, t, -off_n * 1e3)}
+    return CarryRun(seed=1, log=log, history=hist, events=[Event(*e) for e in events],
+                    t_cue=1.0, t_end=3.5, joint_limits=(np.full(7, -1.0), np.full(7, 1.0)),
+                    L_min=0.1, interference=interference)
+
+
+def test_force_error_is_on_each_sensor_sample_once_during_the_carry():
+    r = _run()
+    t_s, f_s, f_d = force_samples(r)
+    np.testing.assert_allclose(np.diff(t_s), 0.02, atol=1e-9)    # each sample once
+    m = metrics(r)
+    inside = (t_s >= 1.0) & (t_s <= 3.5)
+    err = f_s[inside] - f_d[inside]
+    assert m["force_err_max_N"] == pytest.approx(np.max(np.abs(err)))
+    assert m["force_err_rms_N"] == pytest.approx(np.sqrt(np.mean(err ** 2)))
+    assert m["ee_dev_max_m"] == pytest.approx(0.002)
+    assert not m["dropped"] and m["collisions"] == 0 and m["contact_dropouts"] == 0
+
+
+def test_the_grasp_before_the_cue_is_reported_apart():
+    f = np.full(400, 10.0)
+    f[50:80] = 30.0                                    # a grasp transient at 0.5-0.8 s
+    m = metrics(_run(f_raw=f))
+    assert m["force_err_max_N"] == pytest.approx(0.0)
+    assert m["grasp_force_err_max_N"] == pytest.approx(20.0)
+
+
+def test_a_contact_dropout_is_counted_and_kept_in_the_max():
+    f = np.full(400, 10.0)
+    f[200:202] = 0.1                                   # the sample at t = 2.00 s reads ~0
+    pad = np.full(200, 10.0)
+    pad[100] = 0.0                                     # the world's contact vanished there
+    r = _run(f_raw=f, pad=pad)
+    t_s, _, _ = force_samples(r)
+    assert np.flatnonzero(contact_dropouts(r, t_s)).tolist() == [100]
+    m = metrics(r)
+    assert m["contact_dropouts"] == 1
+    assert m["force_err_max_N"] == pytest.approx(9.9)
+    assert m["force_err_max_no_dropout_N"] == pytest.approx(0.0)
+
+
+def test_yielding_to_a_push_correlates_positively():
+    t = np.arange(0, 4.0, 0.01)
+    push = np.where((t > 1.5) & (t < 2.5), 5.0, 0.0)
+    r = _run(interference=((1.5, 5.0, 0.1, 0.8),), offset_n=-push * 1e-3)   # backs off 5 mm
+    out = interference_metrics(r)
+    assert out["push_yield_correlation"] > 0.99
+    assert out["press_1_response_mm"] == pytest.approx(5.0)
+
+
+def test_worst_case_over_partners():
+    per = {"a": {"force_err_max_N": 1.0, "min_obstacle_dist_m": 0.2, "dropped": False,
+                 "lift_off_s": math.nan, "collisions": 0},
+           "b": {"force_err_max_N": 2.0, "min_obstacle_dist_m": 0.1, "dropped": True,
+                 "lift_off_s": 1.5, "collisions": 2}}
+    w = _worst(per)
+    assert w == {"force_err_max_N": 2.0, "min_obstacle_dist_m": 0.1, "dropped": True,
+                 "lift_off_s": 1.5, "collisions": 2}
+
+
+@pytest.mark.parametrize("name", ["force-control", "interference"])
+def test_experiment_writes_metrics_and_figures(tmp_path, name):
+    res = run_experiment(name, tmp_path, seed=1)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    p = saved["per_partner"]["partner_1"]
+    for k in ("force_err_max_N", "force_err_rms_N", "ee_dev_max_m", "min_obstacle_dist_m",
+              "dropped", "crushed", "joint_limit_violations", "qp_failures"):
+        assert k in p
+    assert not p["dropped"] and not p["crushed"] and p["qp_failures"] == 0
+    assert p["joint_limit_violations"] == 0
+    assert p["carried_force_err_max_N"] < 3.0          # the carry itself is well regulated
+    for f in res["figures"]:
+        assert (tmp_path / f.split("/")[-1]).exists()
+    if name == "interference":
+        assert p["push_yield_correlation"] > 0.5       # Fig. C1c: yields, then closes in
+        assert p["press_1_response_mm"] > 5.0 and p["ease_2_response_mm"] > 5.0

@@ -1,0 +1,106 @@
+"""The carry control loop (wbc.transport.loop): short runs in the simulated world."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.transport.conftest import clear_scenario
+
+
+def _controller(world, stack, stage, **kw):
+    from wbc.control.admittance import AdmittanceController
+    from wbc.transport.loop import CarryController
+
+    return CarryController(world.robot, stack, stage, admittance=AdmittanceController(),
+                           start_time=world.scenario.carry.start_time, **kw)
+
+
+def test_squeeze_is_ramped_in_and_reached_before_the_cue(carry_setup):
+    world, stack, stage = carry_setup()
+    ctrl = _controller(world, stack, stage)
+    L = ctrl.run(1.0).arrays()
+    f_stage = stage.threshold * stage.grip.hold
+    assert L["f_d"][0] == pytest.approx(0.0, abs=1e-9)            # ramp from zero
+    ramp = L["t"] < ctrl.grasp_ramp
+    assert np.all(np.diff(L["f_d"][ramp]) >= -1e-9)
+    assert L["f_d"][-1] == pytest.approx(f_stage, rel=1e-6)
+    late = L["t"] > 0.7
+    assert np.max(np.abs(L["f_raw"][late] - L["f_d"][late])) < 1.5   # squeezing as expected
+    assert not world.truth.events.of("crush") and not world.truth.events.of("drop")
+    # the F/T samples are logged with their own 50 Hz time stamps
+    ts = np.unique(L["f_t"][np.isfinite(L["f_t"])])
+    assert np.allclose(np.diff(ts), 0.02, atol=1e-9)
+    # offset_n is the offset along the squeeze axis (the EE z axis at the grasp)
+    R = stack.robot.ee_pose().rotation
+    np.testing.assert_allclose(L["offset"] @ R[:, 2], L["offset_n"], atol=2e-4)
+
+
+def test_target_velocity_carries_the_offset_rate(carry_setup):
+    """x^_d' = x_d' + Δx' (A17): the pose task is given the offset's rate."""
+    world, stack, stage = carry_setup()
+    ctrl = _controller(world, stack, stage, sag_gain=0.0)
+    seen = []
+    orig = stack.pose.set_target
+
+    def spy(pose, velocity=None):
+        seen.append(np.array(velocity[:3]))
+        return orig(pose, velocity)
+
+    stack.pose.set_target = spy
+    R = None
+    ctrl.run(0.3)
+    R = ctrl._rotation
+    assert np.linalg.norm(ctrl.admittance.rate) > 0        # still closing in at 0.3 s
+    np.testing.assert_allclose(seen[-1], R @ ctrl.admittance.rate, atol=1e-12)
+
+
+def test_silent_force_sensor_holds_the_arm_then_stops(carry_setup):
+    sc = clear_scenario()
+    sc.ft_sensor.dropouts = [(0.6, 5.0)]
+    world, stack, stage = carry_setup(sc)
+    ctrl = _controller(world, stack, stage)
+    L = ctrl.run(2.0)
+    assert ctrl.log.stopped is not None and "silent" in ctrl.log.stopped
+    status = np.array(L.force_status)
+    stale = status == "stale"
+    assert stale.any()
+    q_cmd = np.array(L.q_cmd)[stale]
+    assert np.ptp(q_cmd, axis=0).max() < 1e-12              # held still while stale
+    assert L.t[-1] < 0.6 + ctrl.admittance.stop_after + 0.05
+
+
+def test_posture_reference_follows_the_arm_in_free_space(carry_setup):
+    world, stack, stage = carry_setup()
+    ctrl = _controller(world, stack, stage)
+    L = ctrl.run(0.2).arrays()
+    post = next(wt.task for lv in stack.levels for wt in lv
+                if type(wt.task).__name__ == "PostureTask")
+    np.testing.assert_allclose(post.reference, L["q"][-1][post.index])
+
+
+def test_bad_settings_are_clear_errors(carry_setup):
+    world, stack, stage = carry_setup()
+    for kw, word in ((dict(grasp_gain=0.0), "grasp_gain"), (dict(grasp_ramp=-1.0), "grasp_ramp"),
+                     (dict(posture_reference="elsewhere"), "posture_reference"),
+                     (dict(sag_gain=-1.0), "sag_gain"), (dict(integrate="both"), "integrate")):
+        with pytest.raises(ValueError, match=word):
+            _controller(world, stack, stage, **kw)
+
+
+def test_padded_obstacles_shrink_every_distance():
+    from wbc.robot.capsules import ClosestPair
+    from wbc.transport.sources import PaddedObstacles
+
+    class Src:
+        speed_scale = 0.5
+
+        def pairs(self, t, q):
+            return [ClosestPair("l", 3, np.zeros(3), np.array([0.2, 0, 0]), 0.2,
+                                np.array([-1.0, 0, 0]))]
+
+    p = PaddedObstacles(Src(), 0.05).pairs(0.0, np.zeros(7))[0]
+    assert p.distance == pytest.approx(0.15)
+    np.testing.assert_allclose(p.p_obstacle, [0.15, 0, 0])
+    np.testing.assert_allclose(np.linalg.norm(p.p_robot - p.p_obstacle), p.distance)
+    assert PaddedObstacles(Src(), 0.05).speed_scale == 0.5
