@@ -83,7 +83,8 @@ def test_bad_settings_are_clear_errors(carry_setup):
     world, stack, stage = carry_setup()
     for kw, word in ((dict(grasp_gain=0.0), "grasp_gain"), (dict(grasp_ramp=-1.0), "grasp_ramp"),
                      (dict(posture_reference="elsewhere"), "posture_reference"),
-                     (dict(sag_gain=-1.0), "sag_gain"), (dict(integrate="both"), "integrate")):
+                     (dict(sag_gain=-1.0), "sag_gain"), (dict(integrate="both"), "integrate"),
+                     (dict(grasp_release=-0.1), "grasp_release")):
         with pytest.raises(ValueError, match=word):
             _controller(world, stack, stage, **kw)
 

@@ -13,7 +13,8 @@ Every tick (100 Hz by default, Baxter's), :class:`CarryController`:
    the box, and the admittance's force gain is scaled by ``grasp_gain``: the
    box resting on its support is held there by friction, the stiffest thing
    the arm pushes against (its own compliance, ~1.8 kN/m, with the pose task's
-   integral action in series), where the carry's gain rings at 10-12 Hz;
+   integral action in series), where the carry's gain rings at 10-12 Hz; the
+   gain returns to the carry's over ``grasp_release`` s after the cue;
 4. gets the closest robot-obstacle pairs from its :class:`ObstacleSource`
    (a stale camera slows the stage down, and at worst holds the arm still);
 5. solves the stack (EE pose at ``x^_d = x_d + Δx`` with the feed-forward
@@ -146,7 +147,10 @@ class CarryController:
         resync: rad; the integrated command is pulled back to the measured
             joints when they differ by more than this.
         grasp_ramp: s, the expected force is ramped in over this from the start.
-        grasp_gain: the admittance's force gain is scaled by this before the cue.
+        grasp_gain: the admittance's force gain is scaled by this before the cue,
+            and back to 1 over ``grasp_release`` s after it (minimum jerk): the
+            box leaves its support 0.5-0.7 s after the cue, and the full gain on
+            a box still stuck there starts the 8-10 Hz ringing again.
         posture_reference: the reference of the posture task (A22-A23):
             ``"track"`` (default) the measured posture whenever no obstacle is
             within ``L_max`` (β = 1), held while one is, so the posture task asks
@@ -162,7 +166,11 @@ class CarryController:
                  obstacles: ObstacleSource | None = None, rate: float = 100.0,
                  start_time: float = 1.0, integrate: str = "command",
                  resync: float = 0.1, grasp_ramp: float = 0.5, grasp_gain: float = 0.5,
-                 posture_reference: str = "track", sag_gain: float = 5.0) -> None:
+                 posture_reference: str = "track", sag_gain: float = 5.0,
+                 grasp_release: float = 0.5) -> None:
+        if not grasp_release >= 0:
+            raise ValueError(f"grasp_release must be >= 0 s, got {grasp_release}")
+        self.grasp_release = float(grasp_release)
         if not sag_gain >= 0:
             raise ValueError(f"sag_gain must be >= 0 1/s, got {sag_gain}")
         self.sag_gain = float(sag_gain)
@@ -255,7 +263,9 @@ class CarryController:
             if adm is not None:
                 if ws is not None:
                     adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
-                gs = self.grasp_gain if t < self.start_time else 1.0
+                gs = self.grasp_gain + (1.0 - self.grasp_gain) * (
+                    _min_jerk((t - self.start_time) / self.grasp_release)
+                    if self.grasp_release > 0 else float(t >= self.start_time))
                 off = adm.step(t, self.dt, np.array([0.0, 0.0, f_d]), gs)
                 offset_w = R @ off
                 offset_n = float(off[2])
