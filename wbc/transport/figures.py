@@ -20,7 +20,8 @@ def _shade_obstacle(ax, run, L_max: float = 0.3) -> None:
     d = run.log["min_dist"]
     near = run.log["t"][np.isfinite(d) & (d < L_max)]
     if len(near):
-        ax.axvspan(near.min(), near.max(), color="0.88", label="obstacle within $L_{max}$")
+        ax.axvspan(near.min(), near.max(), color="0.88", zorder=0,
+                   label="obstacle within $L_{max}$")
 
 
 def force_figure(name: str, runs, out: Path, band: float) -> Path:
@@ -30,8 +31,10 @@ def force_figure(name: str, runs, out: Path, band: float) -> Path:
     for ax, r in zip(axs[:, 0], runs, strict=True):
         L = r.log
         t = L["t"]
-        ax.fill_between(t, L["f_d"] - band, L["f_d"] + band, color="tab:green", alpha=0.15,
-                        label=f"expected ±{band:g} N")
+        # the paper's two bands: ±3 N (Fig. C1b, C4a) and ±5 N (Fig. C4b)
+        for b_, a_ in ((5.0, 0.10), (3.0, 0.18)):
+            ax.fill_between(t, L["f_d"] - b_, L["f_d"] + b_, color="tab:green", alpha=a_,
+                            label=f"expected ±{b_:g} N" + (" (target)" if b_ == band else ""))
         ax.plot(t, L["f_d"], "g--", lw=1.2, label="expected (force DMP)")
         ax.plot(t, L["f_raw"], lw=0.8, c="tab:blue", label="measured (F/T sensor)")
         if name == "obstacle":
@@ -39,7 +42,7 @@ def force_figure(name: str, runs, out: Path, band: float) -> Path:
         ax.axvline(r.t_cue, c="0.5", lw=0.8, ls=":")
         ax.set(ylabel="squeeze (N)", title=f"partner {r.seed}")
         ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=8, ncol=3, loc="upper right")
+    axs[0, 0].legend(fontsize=7, ncol=3, loc="lower right", framealpha=0.7)
     axs[-1, 0].set_xlabel("time (s)")
     fig.suptitle({"position-only": "Position control only (cf. Fig. C1a)",
                   "force-control": "With the force controller (cf. Fig. C1b)",
