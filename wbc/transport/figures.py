@@ -16,6 +16,14 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: Path) -> Path:
+    """Lay out, write (PNG, 110 dpi) and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _shade_obstacle(ax, run, L_max: float = 0.3) -> None:
     d = run.log["min_dist"]
     near = run.log["t"][np.isfinite(d) & (d < L_max)]
@@ -49,11 +57,7 @@ def force_figure(name: str, runs, out: Path, band: float) -> Path:
                   "interference": "Partner presses harder, then eases off (cf. Fig. C1c)",
                   "generalize": "New start, goal and a heavier box (cf. Fig. C4a)",
                   "obstacle": "Carrying past an obstacle (cf. Fig. C4b)"}[name])
-    fig.tight_layout()
-    p = out / "force.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "force.png")
 
 
 def interference_figure(runs, out: Path) -> Path:
@@ -72,11 +76,7 @@ def interference_figure(runs, out: Path) -> Path:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.suptitle("The arm yields when the partner presses, closes in when they ease off")
-    fig.tight_layout()
-    p = out / "interference.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "interference.png")
 
 
 def joints_figure(runs, out: Path) -> Path:
@@ -92,11 +92,7 @@ def joints_figure(runs, out: Path) -> Path:
            title=f"Joint angles, partner {r.seed} (cf. Fig. A1)")
     ax.legend(ncol=4, fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    p = out / "joints.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "joints.png")
 
 
 def trajectories_figure(runs, stage, demos, out: Path) -> Path:
@@ -122,11 +118,7 @@ def trajectories_figure(runs, stage, demos, out: Path) -> Path:
     for a in axs:
         a.grid(alpha=0.3)
     fig.suptitle("Generalisation of the Carry stage (cf. Fig. C3 c-f)")
-    fig.tight_layout()
-    p = out / "trajectories.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "trajectories.png")
 
 
 def experiment_figures(name: str, runs, stage, demos, out: Path) -> list[Path]:
