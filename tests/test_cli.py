@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+import yaml
 
 from tests.conftest import ROOT
 from wbc.cli import EXIT_BAD_INPUT, EXIT_OK, main
@@ -28,9 +29,13 @@ def test_check_accepts_the_shipped_files(capsys):
 
 
 def test_check_reports_a_bad_file_in_one_line(tmp_path, capsys):
+    # the shipped stack with its first task's "gain" misspelt, whatever its value
+    doc = yaml.safe_load((ROOT / "tasks" / "avoid.yaml").read_text())
+    doc["robot"] = str(ROOT / "robots" / "baxter.yaml")
+    task = doc["levels"][0]["tasks"][0]
+    task["gian"] = task.pop("gain")
     bad = tmp_path / "bad.yaml"
-    bad.write_text((ROOT / "tasks" / "avoid.yaml").read_text().replace("gain: 5.0", "gian: 5.0")
-                   .replace("../robots", str(ROOT / "robots")))
+    bad.write_text(yaml.safe_dump(doc, sort_keys=False))
     assert main(["check", str(bad)]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1

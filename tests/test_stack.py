@@ -79,8 +79,10 @@ def test_beta_follows_the_nearest_pair(avoid_stack):
         pairs = robot.capsules.closest_pairs(pts, max_distance=1.0)
         stack.step(robot.neutral(), pairs)
         L = pairs[0].distance
+        L_min, L_max = stack.repulsion.L_min, stack.repulsion.L_max
         assert stack.last_beta == pytest.approx(
-            np.clip((L - 0.1) / 0.2, 0.0, 1.0)) and (expected == 1.0) == (L >= 0.3)
+            np.clip((L - L_min) / (L_max - L_min), 0.0, 1.0))
+        assert (expected == 1.0) == (L >= L_max)
 
 
 def test_posture_reference_can_be_the_grasp_posture(avoid_stack):

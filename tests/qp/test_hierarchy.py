@@ -133,7 +133,8 @@ def test_paper_stack_equals_closed_form_on_baxter(avoid_stack, beta_case):
         if beta_case == "near":
             u = rng.normal(size=3)
             obstacle = elbow + 0.16 * u / np.linalg.norm(u)
-            pairs = [p for p in robot.capsules.closest_pairs(obstacle[None]) if p.distance < 0.1]
+            pairs = [p for p in robot.capsules.closest_pairs(obstacle[None])
+                     if p.distance < stack.repulsion.L_min]
             if not pairs or min(p.distance for p in pairs) <= 0:
                 continue
         else:
