@@ -353,33 +353,10 @@ def _check_args(p: argparse.ArgumentParser) -> None:
 
 
 def _check_one(path: str) -> str:
-    """Validate one file; return what it is (raises :class:`WbcError`)."""
-    from wbc.config.check import KINDS, check_file
-    from wbc.config.loader import load_yaml
+    """Validate one file, building a scenario's world; return its kind."""
+    from wbc.config.check import check_file
 
-    data = load_yaml(path)
-    if isinstance(data, dict) and not any(m in data for m, _ in KINDS.values()):
-        from wbc.perception.config import PerceptionConfig, load_perception_config
-
-        if set(data) & set(PerceptionConfig.model_fields):
-            load_perception_config(path)
-            return "perception"
-    kind = check_file(path)
-    if kind == "scenario":
-        # what only the built world checks: the robot file, q0 against its joints and
-        # limits, the box placement at the pad (no simulation step, no rendering)
-        from wbc.errors import ConfigError
-        from wbc.world.world import World
-
-        try:
-            World(path, camera=False, record=False).close()
-        except WbcError:
-            raise
-        except Exception as exc:
-            raise ConfigError(f"its world cannot be built: {type(exc).__name__}: {exc}",
-                              file=path) from None
-        kind = "scenario, world built"
-    return kind
+    return check_file(path, build_world=True)
 
 
 @command("check", "validate configuration files without running anything",
