@@ -87,9 +87,25 @@ segment:
   gap: 1
   min_voxels: 3          # smaller clusters are noise
   min_points: 8          # pixels behind a cluster
+shape:                   # each cluster's hidden side (one view): a solid behind what is seen
+  method: capsule        # capsule (or sphere) fitted along the camera's rays; none: visible points
+  elongation: 1.3        # silhouette length / width from which a cluster is a capsule
+  radius_max: 0.15       # m; wider clusters (walls, torsos) keep their visible points only
+  min_points: 8          # pixels a cluster needs to be completed
+  pad: 0.003             # m added to every fitted radius (a margin on L)
 distance:
   per: link              # one closest pair per link (as the ground truth gives)
   max_distance: 0.4      # m, >= the repulsion's L_max (0.30)
+motion:                  # obstacles between frames (30 Hz camera, 100 Hz controller)
+  method: constant_velocity   # a tracker per cluster; none: hold the last frame as seen
+  alpha: 0.5             # alpha-beta filter: position gain
+  beta: 0.2              # velocity gain
+  gate: 0.15             # m: a cluster continues the track predicted within this
+  v_max: 1.5             # m/s: speed cap
+  horizon: 0.15          # s: longest prediction (then the staleness policy takes over)
+  shape_gain: 0.3        # smoothing of each solid's axis, length and radius per frame
+  smooth: 0.05           # s: per-tick low-pass on what is shown, its lag predicted away
+  max_lag: 0.01          # m: the smoothed position stays this close to the last frame moved on
 timing:
   fresh_timeout: 0.1     # s: ~3 frames at 30 Hz
   stop_timeout: 0.5      # s: the controller stops

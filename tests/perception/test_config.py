@@ -82,3 +82,24 @@ def test_dbscan_with_grown_18_neighbourhood_is_refused(tmp_path):
     with pytest.raises(ConfigError) as e:
         load_perception_config(p)
     assert e.value.field == "segment"
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"shape": {"method": "cube"}}, "shape.method"),
+    ({"shape": {"pad": -0.01}}, "shape.pad"),
+    ({"motion": {"alpha": 0.0}}, "motion.alpha"),
+    ({"motion": {"smooth": -0.1}}, "motion.smooth"),
+])
+def test_shape_and_motion_sections_are_checked(tmp_path, data, field):
+    with pytest.raises(ConfigError) as e:
+        load_perception_config(write(tmp_path, data))
+    assert e.value.field == field
+
+
+def test_shape_and_motion_can_be_switched_off(robot, tmp_path, perception):
+    cfg = load_perception_config(write(tmp_path, {"shape": {"method": "none"},
+                                                  "motion": {"method": "none"}}))
+    from wbc.perception.tracker import ObstacleTracker
+
+    assert ObstacleTracker(Perception(robot, cfg)).motion is None
+    assert ObstacleTracker(perception).motion is not None

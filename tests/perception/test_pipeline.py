@@ -12,6 +12,7 @@ import pytest
 
 from wbc.perception import synthetic as syn
 from wbc.perception.pipeline import STAGES
+from wbc.perception.shape import shape_distances
 from wbc.robot.capsules import segment_point_distances
 
 from .conftest import elbow_ball as _elbow_ball
@@ -122,7 +123,11 @@ def test_timings_counts_and_pairs_at_a_new_configuration(robot, perception, q_gr
     sf = perception.self_filter
     sf.update(q2)
     d, _ = segment_point_distances(sf.A, sf.B, sf.arm.radius, res.points)
-    assert pairs[0].distance == pytest.approx(d.min(), abs=1e-12)
+    # the visible points and the solid fitted behind them (the ball's hidden side)
+    assert [s.kind for s in res.shapes] == ["sphere"]
+    dS, _, _ = shape_distances(sf.A, sf.B, sf.arm.radius, res.shapes)
+    assert pairs[0].distance == pytest.approx(min(d.min(), dS.min()), abs=1e-12)
+    assert pairs[0].distance <= d.min()
     assert perception.pairs_at(q_grasp, res)[0].distance == pytest.approx(res.min_distance)
 
 

@@ -79,6 +79,63 @@ def test_sphere_near_the_elbow_within_15_mm_of_ground_truth(perc):
         w.close()
 
 
+def _between(perc, q, gap, radius):
+    """A ball ``gap`` m from the right_upper_forearm capsule, on the camera's side:
+    its side facing the arm is hidden."""
+    sf = perc.self_filter
+    sf.update(q)
+    k = sf.arm.links.index("right_upper_forearm")
+    A, B, r = sf.A[k], sf.B[k], sf.arm.radius[k]
+    P = A + 0.3 * (B - A)
+    ax = (B - A) / np.linalg.norm(B - A)
+    n = np.array(BASE["camera"]["pos"], float) - P
+    n -= (n @ ax) * ax
+    return P + n / np.linalg.norm(n) * (r + gap + radius)
+
+
+def _visible_only(perc):
+    cfg = perc.config.model_copy(deep=True)
+    cfg.shape.method = "none"
+    return Perception(perc.robot, cfg)
+
+
+def test_ball_between_camera_and_elbow_within_15_mm_of_ground_truth(perc):
+    """One view: the visible points alone are ~a radius too far; the completed
+    ball is within 1.5 cm (measured: < 5 mm for radii 4-6 cm, gaps 6-15 cm)."""
+    q0 = np.array([BASE["robot"]["q0"][n] for n in perc.robot.joint_names])
+    vis = _visible_only(perc)
+    for gap, rad in ((0.06, 0.05), (0.10, 0.04), (0.10, 0.06)):
+        c = _between(perc, q0, gap, rad)
+        obst = [{"name": "ball", "shape": "sphere", "size": [rad],
+                 "path": [{"t": 0.0, "pos": c.tolist()}]}]
+        w = world(obstacles=obst)
+        f, q = first_frame(w)
+        res = perc.update(f, q)
+        truth = w.truth.min_obstacle_distance(1.0)
+        assert len(res.clusters) == 1 and res.shapes[0].kind == "sphere"
+        assert abs(res.min_distance - truth) < 0.015, (gap, rad, res.min_distance, truth)
+        assert abs(res.shapes[0].radius - rad) < 0.008
+        assert vis.update(f, q).min_distance - truth > 0.03
+        w.close()
+
+
+def test_scenario_forearm_at_its_closest_within_15_mm_of_ground_truth(perc):
+    """scenarios/default.yaml's forearm at 4-5 s, its elbow side hidden from the
+    camera (visible points alone: 5-8 cm too far)."""
+    vis = _visible_only(perc)
+    # no box: without the controller holding it, it would slide out of its region
+    w = world(box={"placement": {"pos": [-2.5, 2.5, 0.0]}, "support": False})
+    for t in (4.2, 4.6):
+        f, q = first_frame(w, t)
+        res = perc.update(f, q)
+        truth = w.truth.min_obstacle_distance(1.0)
+        assert len(res.clusters) == 1 and res.shapes[0].kind == "capsule"
+        assert abs(res.shapes[0].radius - 0.045) < 0.008
+        assert abs(res.min_distance - truth) < 0.015, (t, res.min_distance, truth)
+        assert vis.update(f, q).min_distance - truth > 0.03
+    w.close()
+
+
 def test_robot_alone_gives_no_obstacle_at_random_poses(perc):
     rng = np.random.default_rng(7)
     names = perc.robot.joint_names

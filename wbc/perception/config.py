@@ -163,6 +163,27 @@ class SegmentConfig(Strict):
         return self
 
 
+class ShapeConfig(Strict):
+    """The clusters' hidden sides (:mod:`wbc.perception.shape`).
+
+    ``method``: ``capsule`` fits a capsule (or a sphere) behind each cluster's
+    visible points, along the camera's view rays; ``none`` keeps the visible
+    points only (``L`` too large by up to an obstacle's depth when its side
+    facing the arm is hidden).  ``elongation``: a silhouette this many times
+    longer than wide is a capsule, else a sphere.  ``radius_max`` (m): a wider
+    cluster is not completed.  ``min_points``: a cluster seen by fewer pixels is
+    not completed.
+    ``pad`` (m): added to every fitted radius (a safety margin: ``L`` smaller
+    by as much).
+    """
+
+    method: Literal["none", "capsule"] = "capsule"
+    elongation: float = Field(1.3, ge=1.0)
+    radius_max: Pos = 0.15
+    min_points: int = Field(8, ge=3)
+    pad: NonNeg = 0.003
+
+
 class DistanceConfig(Strict):
     """Closest pairs (:mod:`wbc.perception.distance`): (A19)'s ``L``.
 
@@ -174,6 +195,31 @@ class DistanceConfig(Strict):
 
     per: Literal["link", "capsule", "link_cluster"] = "link"
     max_distance: Pos = 0.4
+
+
+class MotionConfig(Strict):
+    """Obstacle motion between frames (:mod:`wbc.perception.motion`).
+
+    ``method``: ``constant_velocity`` tracks each cluster across frames and moves
+    its points to the tick's time; ``none`` holds the last frame as it was seen.
+    ``alpha``/``beta``: the alpha-beta filter's position and velocity gains;
+    ``gate`` (m): how far a cluster may be from a track's prediction to continue
+    it; ``v_max`` (m/s): speed cap; ``horizon`` (s): longest prediction;
+    ``shape_gain``: the smoothing gain of each solid's axis, length and radius;
+    ``smooth`` (s): time constant of the per-tick low-pass on what the ticks
+    see (the prediction leads by as much, so it adds no lag); ``max_lag`` (m):
+    the smoothed position stays within this of the prediction (a manoeuvre).
+    """
+
+    method: Literal["none", "constant_velocity"] = "constant_velocity"
+    alpha: float = Field(0.5, gt=0.0, le=1.0)
+    beta: float = Field(0.2, ge=0.0, le=1.0)
+    gate: Pos = 0.15
+    v_max: Pos = 1.5
+    horizon: Pos = 0.15
+    shape_gain: float = Field(0.3, gt=0.0, le=1.0)
+    smooth: NonNeg = 0.05
+    max_lag: NonNeg = 0.01
 
 
 class TimingConfig(Strict):
@@ -214,7 +260,9 @@ class PerceptionConfig(Strict):
         default_factory=list,
         description="known fixtures (world-frame regions) that are not obstacles")
     segment: SegmentConfig = Field(default_factory=SegmentConfig)
+    shape: ShapeConfig = Field(default_factory=ShapeConfig)
     distance: DistanceConfig = Field(default_factory=DistanceConfig)
+    motion: MotionConfig = Field(default_factory=MotionConfig)
     timing: TimingConfig = Field(default_factory=TimingConfig)
     #: the file it came from (set by :func:`load_perception_config`), for errors
     source: Path | None = Field(default=None, exclude=True)

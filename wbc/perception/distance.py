@@ -14,12 +14,20 @@ Granularity (``per``): one pair per link (what the ground truth
 :meth:`wbc.world.world.GroundTruth.closest_pairs` gives), per capsule, or per
 link *and* cluster (a link between two obstacles is pushed away from both).
 Only pairs with ``L < max_distance`` are returned, nearest first.
+
+The obstacle is its visible points and, when the shape stage fitted them, the
+solids that complete each cluster's hidden side (:mod:`wbc.perception.shape`):
+for a point the pair is as above; for a solid, ``p_obj`` is the nearest point
+of its surface and ``L`` the exact capsule-capsule distance.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
+from wbc.perception.shape import Shape, shape_distances
 from wbc.robot.capsules import ClosestPair, segment_point_distances
 
 PER = ("link", "capsule", "link_cluster")
@@ -28,10 +36,13 @@ PER = ("link", "capsule", "link_cluster")
 def closest_pairs(links: list[str], frame_ids: np.ndarray, A: np.ndarray, B: np.ndarray,
                   radius: np.ndarray, points: np.ndarray, labels: np.ndarray | None = None,
                   per: str = "link", max_distance: float = np.inf,
-                  d: np.ndarray | None = None, t: np.ndarray | None = None
-                  ) -> list[ClosestPair]:
+                  d: np.ndarray | None = None, t: np.ndarray | None = None,
+                  shapes: Sequence[Shape] = ()) -> list[ClosestPair]:
     """Closest pairs between capsules ``(A, B, radius)`` (C, world, m) named
-    ``links`` on pinocchio frames ``frame_ids``, and ``points`` (N, 3) (m, world).
+    ``links`` on pinocchio frames ``frame_ids``, and the obstacle: ``points``
+    (N, 3) (m, world) and fitted ``shapes`` (:mod:`wbc.perception.shape`, the
+    clusters' hidden sides; exact capsule-capsule distances).  Per link (or
+    capsule, or link and cluster) the nearest of both is taken.
 
     ``labels`` (N,) cluster of each point (needed for ``per="link_cluster"``).
     ``d``, ``t`` (C, N): precomputed :func:`segment_point_distances` (the self
@@ -40,22 +51,33 @@ def closest_pairs(links: list[str], frame_ids: np.ndarray, A: np.ndarray, B: np.
     if per not in PER:
         raise ValueError(f"per must be one of {PER}, got {per!r}")
     P = np.asarray(points, dtype=float).reshape(-1, 3)
+    shapes = [s for s in shapes if s.kind != "none"]
     C = len(links)
-    if len(P) == 0 or C == 0:
+    N = len(P)
+    if (N == 0 and not shapes) or C == 0:
         return []
-    if d is None or t is None:
+    if N == 0:
+        d, t = np.zeros((C, 0)), np.zeros((C, 0))
+    elif d is None or t is None:
         d, t = segment_point_distances(A, B, radius, P)
+    if per == "link_cluster" and labels is None and N:
+        raise ValueError("per='link_cluster' needs the cluster labels")
+    lab = np.zeros(N, dtype=int) if labels is None else np.asarray(labels, dtype=int)
+    if shapes:
+        dS, PS, QS = shape_distances(A, B, radius, shapes)
+        D = np.hstack([d, dS])
+        lab = np.r_[lab, [s.label for s in shapes]].astype(int)
+    else:
+        D = d
     names = list(dict.fromkeys(links))
     cap_link = np.array([names.index(n) for n in links])
     if per == "link_cluster":
-        if labels is None:
-            raise ValueError("per='link_cluster' needs the cluster labels")
-        groups = [np.flatnonzero(labels == k) for k in np.unique(labels)]
+        groups = [np.flatnonzero(lab == k) for k in np.unique(lab)]
     else:
-        groups = [np.arange(len(P))]
-    cand: list[tuple[float, int, int]] = []          # (L, capsule, point)
+        groups = [np.arange(D.shape[1])]
+    cand: list[tuple[float, int, int]] = []          # (L, capsule, element)
     for g in groups:
-        dg = d[:, g]
+        dg = D[:, g]
         j = np.argmin(dg, axis=1)
         dc = dg[np.arange(C), j]
         if per == "capsule":
@@ -70,13 +92,20 @@ def closest_pairs(links: list[str], frame_ids: np.ndarray, A: np.ndarray, B: np.
     cand.sort()
     out = []
     for L, c, i in cand:
-        p_obj = P[i]
-        axis_pt = A[c] + t[c, i] * (B[c] - A[c])
-        v = p_obj - axis_pt
+        if i < N:
+            p_obj = P[i].copy()
+            axis_pt = A[c] + t[c, i] * (B[c] - A[c])
+            v = p_obj - axis_pt
+        else:
+            k = i - N
+            axis_pt, q = PS[c, k], QS[c, k]
+            v = q - axis_pt
         nv = float(np.linalg.norm(v))
         u = v / nv if nv > 1e-12 else np.array([0.0, 0.0, 1.0])
+        if i >= N:
+            p_obj = q - shapes[k].radius * u
         p_r = axis_pt + radius[c] * u
-        out.append(ClosestPair(links[c], int(frame_ids[c]), p_r, p_obj.copy(), L, -u))
+        out.append(ClosestPair(links[c], int(frame_ids[c]), p_r, p_obj, L, -u))
     return out
 
 

@@ -11,6 +11,8 @@ NOTES.md section 4 (obstacle detection, A.3 and ref. [5]), stage by stage
 4. :mod:`~wbc.perception.exclusion` -- the carried box, the pad and the
    partner's hands (EE-attached regions) and known fixtures removed;
 5. :mod:`~wbc.perception.segment` -- obstacle clusters, outliers rejected;
+   :mod:`~wbc.perception.shape` -- each cluster's hidden side: a capsule (or a
+   sphere) fitted behind its visible points, seen from the camera;
 6. :mod:`~wbc.perception.distance` -- closest pairs ``(p_r, p_obj)`` and ``L``
    per link, for the repulsion task and β.
 
@@ -19,7 +21,8 @@ the frame was exposed at, and times each stage.  Between frames,
 :meth:`Perception.pairs_at` re-measures the last obstacle points against the
 robot at its *current* configuration (the obstacles are in the world frame; the
 robot moves between frames): that is cheap and runs every control tick.  The
-temporal policy (stale frames, dropouts) is :mod:`wbc.perception.tracker`.
+temporal policy (stale frames, dropouts) is :mod:`wbc.perception.tracker`, the
+obstacles' motion between frames :mod:`wbc.perception.motion`.
 
 Units SI; points in the world frame (the robot's URDF root).
 """
@@ -41,11 +44,12 @@ from wbc.perception.distance import closest_pairs, min_distance
 from wbc.perception.exclusion import ExclusionRegions
 from wbc.perception.segment import Cluster, Segmenter
 from wbc.perception.self_filter import SelfFilter
+from wbc.perception.shape import Shape, cluster_pixels, fit_shape
 from wbc.perception.voxel import VoxelGrid
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel
 
-STAGES = ("cloud", "voxel", "self_filter", "exclusion", "segment", "distance")
+STAGES = ("cloud", "voxel", "self_filter", "exclusion", "segment", "shape", "distance")
 
 
 @dataclass(frozen=True)
@@ -57,7 +61,9 @@ class PerceptionResult:
     pairs (nearest first, ``L < distance.max_distance``); ``clusters``: obstacle
     clusters; ``points`` (N, 3) (m, world) and ``labels`` (N,): the obstacle
     voxels and their cluster; ``voxel_size`` (m, effective); ``timings``: ms per
-    stage and ``total``; ``counts``: points/voxels after each stage.
+    stage and ``total``; ``counts``: points/voxels after each stage; ``shapes``:
+    the solid fitted behind each cluster (its hidden side), ``camera``: the
+    camera's position (m, world).
     """
 
     t: float
@@ -70,6 +76,8 @@ class PerceptionResult:
     voxel_size: float
     timings: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    shapes: list[Shape] = field(default_factory=list)
+    camera: np.ndarray | None = None
 
     @property
     def min_distance(self) -> float:
@@ -172,18 +180,31 @@ class Perception:
         cn["clusters"] = len(clusters)
         t5 = pc()
         tm["segment"] = t5 - t4
+        cam = np.asarray(frame.pose, float)[:3, 3].copy()
+        shapes: list[Shape] = []
+        sh = cfg.shape
+        if sh.method == "capsule" and clusters:
+            sub_ok = sub.subset(ok)
+            pix = cluster_pixels(xyz, sub_ok.ijk, labels[ok], vox.size, len(clusters),
+                                 cfg.voxel.min_points if vox.level == 0 else 1)
+            shapes = [fit_shape(pix[c.id], cam, c.id, elongation=sh.elongation,
+                                radius_max=sh.radius_max, min_points=sh.min_points,
+                                pad=sh.pad) for c in clusters]
+        cn["shapes"] = sum(s.kind != "none" for s in shapes)
+        t6 = pc()
+        tm["shape"] = t6 - t5
         j = idx[ok]
         obst = vox.points[j]
         pairs = closest_pairs(sf.arm.links, sf.arm.frame_ids, sf.A, sf.B, sf.arm.radius, obst,
                               labels[ok], cfg.distance.per, cfg.distance.max_distance,
-                              res.d_arm[:, j], res.t_arm[:, j])
+                              res.d_arm[:, j], res.t_arm[:, j], shapes)
         cn["pairs"] = len(pairs)
-        t6 = pc()
-        tm["distance"] = t6 - t5
-        tm["total"] = t6 - t0
+        t7 = pc()
+        tm["distance"] = t7 - t6
+        tm["total"] = t7 - t0
         timings = {k: 1e3 * v for k, v in tm.items()}
         out = PerceptionResult(float(frame.t), int(frame.seq), np.array(q, float), pairs,
-                               clusters, obst, labels[ok], vox.size, timings, cn)
+                               clusters, obst, labels[ok], vox.size, timings, cn, shapes, cam)
         self.last = out
         return out
 
@@ -193,14 +214,14 @@ class Perception:
         """Closest pairs of ``result``'s obstacle points (default: the last frame's)
         and the robot at ``q`` (rad), e.g. the current joint state between frames."""
         r = self.last if result is None else result
-        if r is None or len(r.points) == 0:
+        if r is None or (len(r.points) == 0 and not r.shapes):
             return []
         sf = self.self_filter
         pin.framesForwardKinematics(self.robot.model, self._data_now, np.asarray(q, float))
         A, B = sf.arm.world_segments(self._data_now)
         return closest_pairs(sf.arm.links, sf.arm.frame_ids, A, B, sf.arm.radius, r.points,
                              r.labels, self.config.distance.per,
-                             self.config.distance.max_distance)
+                             self.config.distance.max_distance, shapes=r.shapes)
 
 
 def load_perception(path: str | Path, robot: RobotModel) -> Perception:

@@ -47,7 +47,8 @@ NOISE = -1
 class Cluster:
     """One obstacle cluster: ``id`` (0-based), its voxel centroids ``points``
     (n, 3) (m, world), ``support`` (pixels behind it), ``centroid`` (m) and the
-    world box ``lo``/``hi`` (m) of its points."""
+    world box ``lo``/``hi`` (m) of its points; ``counts`` (n,): pixels behind
+    each voxel (None: one each)."""
 
     id: int
     points: np.ndarray
@@ -55,6 +56,7 @@ class Cluster:
     centroid: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
+    counts: np.ndarray | None = None
 
     @property
     def extent(self) -> np.ndarray:
@@ -194,5 +196,5 @@ class Segmenter:
             P = voxels.points[idx]
             w = voxels.counts[idx]
             out.append(Cluster(k, P, int(w.sum()), (P * w[:, None]).sum(0) / w.sum(),
-                               P.min(axis=0), P.max(axis=0)))
+                               P.min(axis=0), P.max(axis=0), w))
         return out

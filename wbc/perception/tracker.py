@@ -50,6 +50,7 @@ import numpy as np
 from wbc.interface import DepthFrame
 from wbc.perception.config import TimingConfig
 from wbc.perception.distance import min_distance
+from wbc.perception.motion import MotionFilter
 from wbc.perception.pipeline import Perception, PerceptionResult
 from wbc.robot.capsules import ClosestPair
 
@@ -157,6 +158,11 @@ class ObstacleTracker:
         self.perception = perception
         self.timing = timing or perception.config.timing
         self.history = JointHistory(self.timing.history)
+        mc = perception.config.motion
+        #: constant-velocity tracks of the clusters (None: frames held as seen)
+        self.motion = (MotionFilter(mc.alpha, mc.beta, mc.gate, mc.v_max, mc.horizon,
+                                    mc.shape_gain, mc.smooth, mc.max_lag)
+                       if mc.method == "constant_velocity" else None)
         self.result: PerceptionResult | None = None
         self.frames = 0            #: frames processed
         self.ignored = 0           #: frames ignored (repeated or out of order)
@@ -183,6 +189,8 @@ class ObstacleTracker:
             last = self.result
             if last is None or (frame.seq != last.seq and frame.t > last.t):
                 self.result = self.perception.update(frame, self.history.at(frame.t))
+                if self.motion is not None:
+                    self.motion.update(self.result)
                 self.frames += 1
                 new = True
             elif frame.seq != last.seq:
@@ -192,5 +200,6 @@ class ObstacleTracker:
         status, scale, margin = self.policy(age)
         pairs: list[ClosestPair] = []
         if r is not None:
-            pairs = shrink(self.perception.pairs_at(q, r), margin)
+            moved = r if self.motion is None else self.motion.predict(r, float(now))
+            pairs = shrink(self.perception.pairs_at(q, moved), margin)
         return ObstacleState(float(now), status, age, float(scale), pairs, float(margin), r, new)

@@ -31,13 +31,16 @@ class PaddedObstacles:
     """Another source's pairs with every distance shrunk by ``pad`` (m), the
     obstacle point moved by ``pad`` towards the robot along the pair's normal.
 
-    For a one-view depth camera (:mod:`wbc.perception`): it sees the side of an
-    obstacle that faces it, and when that side faces away from the arm, ``L`` is
-    measured to the visible surface and is too large by up to the obstacle's
-    depth (``docs/perception.md``, "One view").  Padding by the depth of the
-    obstacles one expects (a forearm: 6-9 cm) makes the repulsion and β act on a
-    distance that is not larger than the true one.  ``speed_scale`` and
-    ``state`` are those of the wrapped source.
+    A blanket margin, for experiments.  The one-view problem it was made for (a
+    depth camera sees the side of an obstacle that faces it, so ``L`` to the
+    visible surface is too large by up to the obstacle's depth when its arm-side
+    is hidden) is now handled inside the perception pipeline, per obstacle: a
+    capsule or sphere fitted behind each cluster along the camera's rays
+    (:mod:`wbc.perception.shape`, ``shape.pad`` for a margin) and a
+    constant-velocity tracker between frames (:mod:`wbc.perception.motion`).
+    A blanket pad of 7 cm restored the distance but, added to the raw 30 Hz
+    distances, made the avoidance jerky (10-18 N force errors; docs/perception.md).
+    ``speed_scale`` and ``state`` are those of the wrapped source.
     """
 
     def __init__(self, source, pad: float) -> None:
