@@ -126,12 +126,15 @@ class _TickBars:
 
 
 @contextmanager
-def _seeing(args: argparse.Namespace, label: str, scenario: str | None) -> Iterator[None]:
-    """Feed the runs inside the block to ``--view`` / ``--record`` and progress bars."""
+def _seeing(args: argparse.Namespace, label: str, scenario: str | None
+            ) -> Iterator[Callable | None]:
+    """Feed the runs inside the block to ``--view`` / ``--record`` and progress
+    bars: yields the ``hook(controller, world)`` to pass to the runs (None when
+    nothing watches)."""
     view_on, record = getattr(args, "view", None), getattr(args, "record", None)
     bars = _TickBars() if _stderr_is_tty() else None
     if not (view_on or record or bars or args.realtime):
-        yield
+        yield None
         return
     from wbc.viz.feed import Watch
 
@@ -156,8 +159,7 @@ def _seeing(args: argparse.Namespace, label: str, scenario: str | None) -> Itera
     watch = Watch([live, rec], label=label, realtime=args.realtime, progress=bars)
     interrupted = False
     try:
-        with watch.hooked():
-            yield
+        yield watch.hook
     except KeyboardInterrupt:
         interrupted = True
         raise
@@ -217,10 +219,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.duration is not None and not args.duration > 0:
         raise WbcError(f"--duration must be > 0 s (got {args.duration:g})")
-    with _seeing(args, "main job", args.scenario):
+    with _seeing(args, "main job", args.scenario) as hook:
         kw = {"duration": args.duration} if args.duration is not None else {}
         return run_demo(out=args.out, scenario=args.scenario, stack=args.stack,
-                        progress=_stderr_is_tty(), **kw)
+                        progress=_stderr_is_tty(), hook=hook, **kw)
 
 
 # ------------------------------------------------------------------------- bench
@@ -303,9 +305,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         else:
             print(f"  {msg} ...", file=sys.stderr)
 
-    with _seeing(args, args.name, args.scenario):
+    with _seeing(args, args.name, args.scenario) as hook:
         res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
-                             progress=say)
+                             progress=say, hook=hook)
         w = res["worst"]
         print(f"{args.name}: over partners {res['partners']}")
         for k, v in w.items():

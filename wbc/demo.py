@@ -73,7 +73,8 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
              progress: bool = True, hook=None, duration: float | None = None,
              stack: str | Path | None = None) -> int:
     """The main job; see the module docstring.  ``hook(controller, world)``, if
-    given, is called before the carry starts (e.g. to attach a live view);
+    given, is called before each run of the controller starts (the four
+    demonstrations and the carry; e.g. to attach a live view);
     ``duration`` (s) overrides the scenario's.  ``stack``: the main job runs the
     paper's stack, ``tasks/avoid.yaml``; another is refused."""
     from wbc.errors import WbcError
@@ -98,12 +99,12 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     teach.box.mass = 0.8 * sc.box.mass
     d = np.asarray(sc.carry.displacement, dtype=float)
     teach.carry.displacement = tuple(d * np.array([1.0, 1.0, 0.7]))
-    stage, demos = learn_from_teaching(teach, out=out_dir)
+    stage, demos = learn_from_teaching(teach, out=out_dir, hook=hook)
     steps.update()
     steps.set_postfix_str("generalising and carrying past the obstacle")
     m_ratio = sc.box.mass / teach.box.mass
     run = carry(sc, stage, seed=sc.partner.seed, force_control=True, obstacles=True,
-                goal_shift=d, force_scale=m_ratio, **({"hook": hook} if hook else {}))
+                goal_shift=d, force_scale=m_ratio, hook=hook)
     steps.update()
     met = metrics(run)
     from wbc.transport.figures import experiment_figures

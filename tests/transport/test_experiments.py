@@ -100,7 +100,9 @@ def test_worst_case_over_partners():
 
 @pytest.mark.parametrize("name", ["force-control", "interference"])
 def test_experiment_writes_metrics_and_figures(tmp_path, name):
-    res = run_experiment(name, tmp_path, seed=1)
+    hooked = []
+    res = run_experiment(name, tmp_path, seed=1, hook=lambda ctrl, world: hooked.append(ctrl))
+    assert len(hooked) == 5                  # the hook sees the 4 demonstrations and the carry
     saved = json.loads((tmp_path / "metrics.json").read_text())
     p = saved["per_partner"]["partner_1"]
     for k in ("force_err_max_N", "force_err_rms_N", "ee_dev_max_m", "min_obstacle_dist_m",
@@ -114,3 +116,42 @@ def test_experiment_writes_metrics_and_figures(tmp_path, name):
     if name == "interference":
         assert p["push_yield_correlation"] > 0.5       # Fig. C1c: yields, then closes in
         assert p["press_1_response_mm"] > 5.0 and p["ease_2_response_mm"] > 5.0
+
+
+def test_partner_2_carry_has_no_contact_dropout_and_a_bounded_lift_off():
+    """Partner 2 is the one whose carry had the pad-box contact vanish for a
+    physics step at 2.4 s (the F/T read ~0 N, and the partner felt a slip), and
+    whose lift-off left 4.4 N: with the compliant pad and palms, the damped
+    stand and the palms' slip sense, neither happens (docs/transport.md)."""
+    import mujoco
+
+    from wbc.transport.experiments import _scenario, carry, learn_from_teaching
+
+    sc = _scenario(None)
+    stage, _ = learn_from_teaching(sc)
+    seen = {}
+    pad = []
+    orig = mujoco.mj_step
+
+    def step(m, d, n=1):                     # the pad-box force at every physics step
+        for _ in range(n):
+            orig(m, d)
+            w = seen.get("world")
+            if w is not None:
+                a = w.contacts.a_pad
+                pad.append((d.time, float(np.linalg.norm(d.sensordata[a + 1:a + 4]))))
+
+    mujoco.mj_step = step
+    try:
+        run = carry(sc, stage, seed=2, force_control=True, obstacles=False,
+                    hook=lambda ctrl, world: seen.update(world=world))
+    finally:
+        mujoco.mj_step = orig
+    m = metrics(run)
+    t, f = np.array(pad).T
+    held = (t > run.t_cue) & (t < run.t_end)
+    assert f[held].min() > 5.0               # never let go, not even for one step
+    assert m["contact_dropouts"] == 0 and not m["dropped"] and m["slips"] == 0
+    assert seen["world"].partner.slips_felt == 0
+    assert m["force_err_max_N"] < 2.5        # the lift-off, the worst of the carry
+    assert m["carried_force_err_max_N"] < 1.2

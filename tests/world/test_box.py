@@ -86,3 +86,46 @@ def test_heavier_box_needs_more_squeeze(make_world, tracker):
     tracker(world, LIFT["displacement"], LIFT["start_time"], LIFT["duration"]).run(3.3)
     assert world.truth.slip_threshold == pytest.approx(16.35, rel=1e-3)
     assert "drop" in kinds(world)
+
+
+def test_the_holding_contacts_are_compliant_layers_and_the_stand_is_damped(make_world):
+    """The pad's and the palms' contacts with the box use ``grip_solref`` (their
+    geoms outrank the box), with the box's friction; the stand's ``support_solref``."""
+    import mujoco
+
+    world = make_world()
+    m, c = world.model, world.scenario.physics.contact
+    gid = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
+           for n in ("ee_pad", "partner_palm_left", "partner_palm_right", "stand", "box")}
+    for n in ("ee_pad", "partner_palm_left", "partner_palm_right"):
+        g = gid[n]
+        assert m.geom_priority[g] > m.geom_priority[gid["box"]]
+        np.testing.assert_allclose(m.geom_solref[g], c.grip_solref)
+        assert m.geom_friction[g][0] == pytest.approx(world.scenario.box.friction)
+    np.testing.assert_allclose(m.geom_solref[gid["stand"]], c.support_solref)
+    np.testing.assert_allclose(m.geom_solref[gid["box"]], c.solref)
+
+
+def test_a_squeezed_box_never_loses_the_pad_for_a_step(make_world, tracker):
+    """Carried up and sideways at 1.5 x the slip threshold, the pad-box contact
+    force never vanishes for a physics step (it did with a stiff 0.01 s contact)."""
+    import mujoco
+
+    world = lift_world(make_world, 1.5)
+    a = world.contacts.a_pad
+    forces = []
+    orig = mujoco.mj_step
+
+    def step(m, d, n=1):
+        for _ in range(n):
+            orig(m, d)
+            forces.append(float(np.linalg.norm(d.sensordata[a + 1:a + 4])))
+
+    mujoco.mj_step = step
+    try:
+        tracker(world, LIFT["displacement"], LIFT["start_time"], LIFT["duration"]).run(2.8)
+    finally:
+        mujoco.mj_step = orig
+    f = np.array(forces)[int(0.6 / world.dt):]
+    assert f.min() > 0.5 * np.median(f)
+    assert "drop" not in kinds(world)

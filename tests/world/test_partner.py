@@ -110,3 +110,62 @@ def test_a_felt_slip_makes_the_person_squeeze_harder(make_world, tracker):
     tracker(world, lift["displacement"], lift["start_time"], lift["duration"]).run(3.0)
     assert world.partner.slips_felt >= 1
     assert world.truth.partner_push().intended > 0.8 * world.truth.slip_threshold * 1.3
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _feel(partner, poses, press=10.0):
+    """Feed ``feel_slip`` a sequence of (box_pos, box_rot, hand_pos, hand_rot)."""
+    partner.intended_force = 10.0
+    speeds = []
+    for k, (pb, Rb, ph, Rh) in enumerate(poses):
+        speeds.append(partner.feel_slip(k * partner.dt, pb, Rb, ph, Rh, press))
+    return np.array(speeds[1:])
+
+
+def test_a_box_turning_rigidly_with_the_hands_is_no_slip(make_world):
+    """The slip is felt at the palms, in the hands' frame: box and hands turning
+    together at 0.3 rad/s about a vertical axis 0.3 m away (the old model read
+    ~9 cm/s there, 9x the slip threshold) is no slip at all."""
+    world = make_world(partner={"params": {"slip_response": 0.4}})
+    p = world.partner
+    box0 = np.array([0.9, -0.4, 0.0])
+    hand0 = box0 + np.array([0.1, 0.0, 0.0])
+    pivot = box0 + np.array([0.0, 0.3, 0.0])
+    poses = []
+    for k in range(100):
+        R = _rot_z(0.3 * k * p.dt)
+        poses.append((pivot + R @ (box0 - pivot), R, pivot + R @ (hand0 - pivot), R))
+    speeds = _feel(p, poses)
+    assert speeds.max() < 1e-6
+    assert p.slips_felt == 0
+
+
+def test_the_box_sliding_on_the_palms_is_a_slip_while_they_press(make_world):
+    world = make_world(partner={"params": {"slip_response": 0.4}})
+    p = world.partner
+    box0 = np.array([0.9, -0.4, 0.0])
+    hand0 = box0 + np.array([0.1, 0.0, 0.0])
+    I = np.eye(3)
+    # the box slides down the palms at 2 cm/s (the hands turn a little meanwhile)
+    poses = [(box0 - np.array([0.0, 0.0, 0.02 * k * p.dt]), I, hand0, _rot_z(0.001 * k))
+             for k in range(50)]
+    # palms barely touching: no slip felt
+    speeds = _feel(p, poses, press=0.2)
+    assert speeds.min() > 0.015
+    assert p.slips_felt == 0
+    p._palm_on_box = None
+    speeds = _feel(p, poses, press=10.0)
+    assert np.median(speeds) == pytest.approx(0.02, rel=0.1)
+    assert p.slips_felt == 1                       # once: the refractory period holds
+
+
+def test_holding_the_box_still_the_partner_feels_no_slip(make_world, tracker):
+    """Held at the grip the partner means, the box does not slide on the palms."""
+    world = make_world(carry={"start_time": 100.0})
+    tracker(world, [0.0, 0.0, 0.0], 100.0, 1.0).run(2.0)
+    assert world.partner.slips_felt == 0
+    assert world.partner.slip_speed < 0.002

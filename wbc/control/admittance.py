@@ -33,7 +33,9 @@ the stiff end of what the arm meets (the partner's arms in series with the
 arm's own compliance, 100-800 N/m, see :class:`AdmittanceGains`), so the
 feed-forward never over-drives: it does at most the whole move.
 
-Bounds.  ``|Δx_i| <= max_offset`` (m) and ``|Δx_i'| <= max_rate`` (m/s).
+Bounds.  ``|Δx_i| <= max_offset`` (m; 12 cm: against a soft partner who
+squeezes much less than expected, e.g. the heavier box of ``generalize``, the
+arm must push their hands back ~9 cm) and ``|Δx_i'| <= max_rate`` (m/s).
 While the measured force is below ``contact_fraction`` of the expected one on
 an active axis (the pad is closing on the box, or has lost it) the rate bound
 is ``approach_rate`` instead: the pad meets the box gently instead of hitting
@@ -108,7 +110,7 @@ class AdmittanceController:
     """(A14-A15) with sensor hold, filter, staleness and bounds; see the module docstring."""
 
     def __init__(self, gains: AdmittanceGains | None = None, filter_hz: float = 20.0,
-                 max_offset: float = 0.08, stale_after: float = 0.1,
+                 max_offset: float = 0.12, stale_after: float = 0.1,
                  stop_after: float = 0.5, max_rate: float = 0.1,
                  approach_rate: float = 0.02, contact_fraction: float = 0.5,
                  rate_stiffness: float | None = 800.0) -> None:

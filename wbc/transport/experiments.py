@@ -32,9 +32,11 @@ EXPERIMENTS = ("position-only", "force-control", "interference", "generalize", "
 #: the carry's repulsion speed ``v_max`` (m/s, A.3), set on the stack of ``tasks/avoid.yaml``
 #: (which keeps the core's 0.25): the scenario's forearm closes on the elbow at up to
 #: 0.7 m/s, and Baxter's one redundant DOF needs ~0.5 rad of shoulder and wrist to clear
-#: 10 cm; at 0.25 m/s the elbow came to 9 cm of it, at 0.45 it stays beyond 10 cm
-#: (docs/transport.md)
-CARRY_REPULSION_SPEED = 0.45
+#: 10 cm; at 0.25 m/s the elbow came to 9 cm of it, at 0.45 it stayed beyond 10 cm while
+#: the partners' false slips made them squeeze harder; with the arm pushing the partners'
+#: hands back 2 cm further (their own grip, docs/transport.md) 0.45 left 99.4 mm for
+#: partner 4, 0.5 keeps 101-104 mm
+CARRY_REPULSION_SPEED = 0.5
 PARTNERS = (1, 2, 3, 4)
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -62,12 +64,15 @@ def _scenario(path: str | Path | None):
     return load_scenario(path or default_scenario_path())
 
 
-def learn_from_teaching(sc, seed: int = 0, out: Path | None = None):
-    """Teach four demonstrations in ``sc``'s world, learn the Carry stage."""
+def learn_from_teaching(sc, seed: int = 0, out: Path | None = None,
+                        hook: Callable | None = None):
+    """Teach four demonstrations in ``sc``'s world, learn the Carry stage;
+    ``hook(controller, world)`` is called before each demonstration."""
     from wbc.learning import learn_carry
     from wbc.transport.teach import teach_carry
 
-    demos = teach_carry(sc, 4, seed=seed, out_dir=None if out is None else out / "demos")
+    demos = teach_carry(sc, 4, seed=seed, out_dir=None if out is None else out / "demos",
+                        hook=hook)
     stage = learn_carry(demos)
     if out is not None:
         stage.save(out / "carry_stage.json")
@@ -273,8 +278,13 @@ def _worst(per: dict[str, dict]) -> dict:
 
 def run_experiment(name: str, out: str | Path, seed: int | None = None,
                    scenario: str | Path | None = None, perception: bool = False,
-                   progress: Callable[[str], None] | None = None) -> dict:
-    """Run experiment ``name``; write ``out/metrics.json`` and figures; return the metrics."""
+                   progress: Callable[[str], None] | None = None,
+                   hook: Callable | None = None) -> dict:
+    """Run experiment ``name``; write ``out/metrics.json`` and figures; return the metrics.
+
+    ``hook(controller, world)``, if given, is called before every run of the
+    controller (the four demonstrations, then each partner's carry), e.g. to
+    attach a live view (``wbc.viz.feed.Watch.hook``)."""
     from wbc.errors import WbcError
 
     if name not in EXPERIMENTS:
@@ -284,7 +294,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     say = progress or (lambda msg: None)
     sc = _scenario(scenario)
     say("teaching 4 demonstrations")
-    stage, demos = learn_from_teaching(sc, out=out)     # in the scenario as it is
+    stage, demos = learn_from_teaching(sc, out=out, hook=hook)   # in the scenario as it is
     if name == "interference":
         from wbc.world.scenario import Interference
 
@@ -295,7 +305,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
                                    Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
     seeds = (seed,) if seed is not None else PARTNERS
     kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
-              perception=perception)
+              perception=perception, hook=hook)
     if name == "generalize":
         sc, kw2 = _generalized(sc, stage)
         kw.update(kw2)

@@ -153,14 +153,17 @@ class TeacherStage:
 
 def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | None = None,
                 settle: float = 1.0, out_dir: str | Path | None = None,
-                on_demo: Callable[[int, int], None] | None = None) -> list[Demonstration]:
+                on_demo: Callable[[int, int], None] | None = None,
+                hook: Callable | None = None) -> list[Demonstration]:
     """Record ``n_demos`` Carry demonstrations in the scenario's world.
 
     The world is the scenario without obstacles (teaching happens in a clear
     space); the teacher squeezes and lifts as ``grip`` says (default
     :class:`TeacherGrip`).  Returns the demonstrations (times from the cue, EE
     positions (world, m), filtered F/T squeeze (N), at 50 Hz); with
-    ``out_dir``, also writes ``demo_<i>.csv`` there.
+    ``out_dir``, also writes ``demo_<i>.csv`` there.  ``hook(controller,
+    world)`` is called before each demonstration starts (e.g. to attach a live
+    view); ``on_demo(i, n)`` after each.
     """
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
@@ -187,6 +190,8 @@ def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | N
                              threshold, style, grip)
         ctrl = CarryController(world.robot, stack, stage, admittance=AdmittanceController(),
                                start_time=s.carry.start_time)
+        if hook is not None:
+            hook(ctrl, world)
         T = s.carry.start_time + s.carry.duration * style.pace + max(style.delay, 0) + settle
         log = ctrl.run(T).arrays()
         world.close()

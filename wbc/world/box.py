@@ -10,10 +10,16 @@ the box slips and falls.  A normal force above ``crush_force`` crushes it.
 
 Contact model (docs/world.md has the figures): elliptic friction cones with
 ``impratio`` 10 (MuJoCo's soft contacts otherwise let a squeezed box creep),
-``condim`` 4 (sliding + torsional friction), ``solref`` (0.01 s, 1) -- five
-2 ms steps, stiff yet stable -- and ``solimp`` (0.95, 0.99, 1 mm).  The box has
-the higher geom ``priority``, so its friction and contact parameters are the
-ones used with the pad, the palms, the stand and the floor.
+``condim`` 4 (sliding + torsional friction), ``solimp`` (0.95, 0.99, 1 mm) and
+``solref`` (0.02 s, 1) for the box.  The holding contacts are compliant
+layers (the pad's rubber, the palms' skin: ``grip_solref`` 0.04 s), and the
+stand is overdamped (``support_solref`` (0.02 s, 3)): their geoms outrank the
+box's ``priority``, so their parameters (with the box's friction) are used
+with it (:func:`set_grip_contacts`).  With one stiff contact (0.01 s) the
+squeezed pad sat 0.05 mm deep on its four corner points and, rocking by a
+fraction of a milliradian, lost the box for single 2 ms steps (the F/T read
+~0 N for a sample); and the box chattered on the stand's edge as it was
+lifted off.
 
 The monitor reads MuJoCo contact sensors (net pad-box and hands-box forces,
 box-support contact; computed by the engine at every step) at the world's actor
@@ -74,8 +80,32 @@ def add_box(mjcf: Mjcf, cfg: BoxConfig, contact: ContactConfig, center: np.ndarr
              **contact_attrs(BOX))
 
 
+def set_grip_contacts(mjcf: Mjcf, geoms: list[str], cfg: BoxConfig,
+                      contact: ContactConfig) -> None:
+    """Make the holding contacts (the pad's and the palms' geoms ``geoms`` on the
+    box) compliant layers: a higher ``priority`` than the box's, so their
+    parameters are used with it: the box's friction, condim and solimp, and
+    ``contact.grip_solref``."""
+    if contact.grip_solref is not None:
+        for g in geoms:
+            _own_contact(mjcf, g, cfg, contact, contact.grip_solref)
+
+
+def _own_contact(mjcf: Mjcf, geom: str, cfg: BoxConfig, contact: ContactConfig,
+                 solref: tuple[float, float], friction: float | None = None) -> None:
+    """Give ``geom``'s contacts with the box ``solref`` and ``friction`` (default:
+    the box's), the box's other parameters."""
+    from wbc.world.mjcf import fmt
+
+    mu = cfg.friction if friction is None else friction
+    mjcf.find("geom", geom).attrib.update({
+        "priority": "2", "friction": fmt(mu, contact.torsional, 0.0001),
+        "condim": str(contact.condim), "solref": fmt(*solref),
+        "solimp": fmt(*contact.solimp), "margin": fmt(contact.margin)})
+
+
 def add_stand(mjcf: Mjcf, cfg: BoxConfig, center: np.ndarray, yaw: float,
-              floor_z: float) -> None:
+              floor_z: float, contact: ContactConfig | None = None) -> None:
     """A static stand from the floor to the box's bottom face, ``support_size`` of
     its footprint (so the pad and the palms, on the box's side faces, never touch it)."""
     sx, sy, sz = cfg.size
@@ -88,6 +118,10 @@ def add_stand(mjcf: Mjcf, cfg: BoxConfig, center: np.ndarray, yaw: float,
              size=[k * sx / 2, k * sy / 2, h / 2], pos=[center[0], center[1], floor_z + h / 2],
              euler=[0.0, 0.0, yaw], rgba=(0.45, 0.45, 0.5, 1.0), group=GROUP_STATIC,
              **contact_attrs(ENV))
+    if contact is not None and (contact.support_solref is not None
+                                or contact.support_friction is not None):
+        _own_contact(mjcf, STAND_GEOM, cfg, contact, contact.support_solref or contact.solref,
+                     contact.support_friction)
 
 
 def add_floor(mjcf: Mjcf, floor_z: float) -> None:

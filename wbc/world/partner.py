@@ -47,9 +47,10 @@ the start) is, once the hands are on the box::
   force; Elble & Koller 1990; McAuley & Marsden 2000), plus the scripted
   interference (press harder, then ease off);
 - the **slip reflex**: when the box slides on their palms (relative speed above
-  1 cm/s), the person squeezes harder by ``slip_response`` of their intended
-  force, ``slip_latency`` later (60-80 ms; Johansson & Westling 1987), and keeps
-  the raised grip.
+  1 cm/s, felt under the palms in the hands' frame while they press:
+  :meth:`Partner.feel_slip`), the person squeezes harder by ``slip_response``
+  of their intended force, ``slip_latency`` later (60-80 ms; Johansson &
+  Westling 1987), and keeps the raised grip.
 
 **A person** is a seeded set of the parameters of :data:`PARAMETERS`, drawn
 uniformly in the ranges given there (from the literature cited in
@@ -295,6 +296,11 @@ PALM_HALF = (0.012, 0.045, 0.06)
 PALM_SPREAD = 0.3
 
 
+def palm_spread(box_width: float) -> float:
+    """Distance (m) of each palm's centre from the hands' middle, along P's y."""
+    return PALM_SPREAD * box_width
+
+
 def add_partner(mjcf: Mjcf, frame: PartnerFrame, person: Person, box_width: float,
                 standoff: float, wrist_damping: float = 0.5) -> dict[str, list[str]]:
     """Write the hands into ``mjcf`` (a :class:`wbc.world.mjcf.Mjcf`): body
@@ -304,7 +310,7 @@ def add_partner(mjcf: Mjcf, frame: PartnerFrame, person: Person, box_width: floa
 
     hx, hy, hz = PALM_HALF
     hy = min(hy, 0.25 * box_width)
-    spread = PALM_SPREAD * box_width
+    spread = palm_spread(box_width)
     body = mjcf.add(mjcf.worldbody, "body", name="partner_hands", pos=frame.origin,
                     quat=matrix_to_quat(frame.R), gravcomp=1.0)
     m = person.mass
@@ -336,11 +342,12 @@ def add_partner(mjcf: Mjcf, frame: PartnerFrame, person: Person, box_width: floa
 class Partner:
     """The partner's behaviour, stepped at the world's actor rate (see the module
     docstring).  Reads the box's centre (world, m); writes the three slide
-    actuators' equilibrium points (P coordinates, m)."""
+    actuators' equilibrium points (P coordinates, m).  ``palm_spread`` (m): the
+    palms' centres are at +-it along the hands' y (:func:`palm_spread`)."""
 
     def __init__(self, person: Person, cfg: PartnerConfig, carry: CarryConfig,
                  frame: PartnerFrame, box_mass: float, box_friction: float, gravity: float,
-                 dt: float, seed: int) -> None:
+                 dt: float, seed: int, palm_spread: float = 0.0) -> None:
         self.p = person
         self.cfg = cfg
         self.carry = carry
@@ -359,7 +366,9 @@ class Partner:
         n = max(1, int(round(person.reaction_delay / dt)))
         self._box_hist: deque[np.ndarray] = deque(maxlen=n + 1)
         self._force_hist: deque[np.ndarray] = deque(maxlen=n + 1)
-        self._rel_prev: np.ndarray | None = None
+        self._palm_on_box: np.ndarray | None = None   # box-frame points under the palms
+        self.slip_speed = 0.0            #: m/s, the box's slide on the palms last felt
+        self.palm_spread = palm_spread
         self._slip_times: list[float] = []    # felt slips (s), each raises the grip
         self.slips_felt = 0
         self.delta = np.zeros(3)         #: m, yield across the squeeze axis (P frame)
@@ -397,19 +406,51 @@ class Partner:
     SLIP_REFRACTORY = 0.3     #: s between two slip responses
     SLIP_RISE = 0.1           #: s, rise time of the slip response
     MAX_SLIP_RESPONSES = 3
+    PRESS_FORCE = 1.0         #: N of the palms on the box: below it nothing slides *on* them
 
-    def feel_slip(self, t: float, box_pos: np.ndarray, hand_pos: np.ndarray) -> None:
-        """Detect the box sliding on the palms (across the squeeze axis)."""
-        rel = self._RT @ (np.asarray(box_pos, float) - np.asarray(hand_pos, float))
-        if self._rel_prev is not None and self.intended_force > 0 and self.t_drop is None:
-            v = (rel[1:] - self._rel_prev[1:]) / self.dt
-            if (math.hypot(v[0], v[1]) > self.SLIP_SPEED
-                    and len(self._slip_times) < self.MAX_SLIP_RESPONSES
-                    and (not self._slip_times or t - self._slip_times[-1] >
-                         self.SLIP_REFRACTORY)):
-                self._slip_times.append(t)
-                self.slips_felt += 1
-        self._rel_prev = rel
+    def palm_points(self) -> np.ndarray:
+        """The palms' contact centres (2 x 3, m) in the hands' frame: the middle
+        of each palm's face on the box (see :func:`add_partner`)."""
+        return np.array([[0.0, s * self.palm_spread, 0.0] for s in (1.0, -1.0)])
+
+    def feel_slip(self, t: float, box_pos: np.ndarray, box_rot: np.ndarray,
+                  hand_pos: np.ndarray, hand_rot: np.ndarray, press: float) -> float:
+        """Feel the box sliding on the palms; returns the slip speed (m/s).
+
+        What the skin feels is the box's surface moving *under the palms*: for
+        each palm centre, the box's material point that was under it at the
+        last step, seen now in the hands' frame; its displacement across the
+        palm's normal (the hands' y, z) over the step is the slip speed.  A box
+        that moves or turns rigidly with the hands reads zero however fast it
+        turns.  Only while the palms press on the box (``press``, their normal
+        force, N, at least :attr:`PRESS_FORCE`): a box that the palms barely
+        touch does not slide *on* them.  (The earlier model took the box centre
+        in the fixed partner frame, so a box turning with the hands at
+        0.1 rad/s read 10 mm/s, the slip threshold; docs/world.md.)
+
+        ``box_pos``/``hand_pos`` (m) and ``box_rot``/``hand_rot`` (3x3, columns
+        the body axes) are world poses of the box and the hands' bodies."""
+        Rb = np.asarray(box_rot, float).reshape(3, 3)
+        Rh = np.asarray(hand_rot, float).reshape(3, 3)
+        pb, ph = np.asarray(box_pos, float), np.asarray(hand_pos, float)
+        palms = self.palm_points()
+        speed = 0.0
+        prev = self._palm_on_box
+        if prev is not None and self.dt > 0:
+            # the box points that were under the palms, in the hands' frame now
+            seen = (Rh.T @ (pb[:, None] + Rb @ prev.T - ph[:, None])).T
+            v = (seen - palms) / self.dt
+            speed = float(np.max(np.hypot(v[:, 1], v[:, 2])))
+        # the box points under the palms now (box frame), for the next step
+        self._palm_on_box = (Rb.T @ (ph[:, None] + Rh @ palms.T - pb[:, None])).T
+        self.slip_speed = speed
+        if (prev is not None and self.intended_force > 0 and self.t_drop is None
+                and press >= self.PRESS_FORCE and speed > self.SLIP_SPEED
+                and len(self._slip_times) < self.MAX_SLIP_RESPONSES
+                and (not self._slip_times or t - self._slip_times[-1] > self.SLIP_REFRACTORY)):
+            self._slip_times.append(t)
+            self.slips_felt += 1
+        return speed
 
     def step(self, t: float, box_pos: np.ndarray, arm_force: np.ndarray) -> np.ndarray:
         """Advance to time ``t`` (s) given the box centre (world, m) and the force

@@ -68,14 +68,26 @@ class ContactConfig(Strict):
     (dmin, dmax, width m, midpoint, power)``; ``condim`` 4 adds torsional friction
     (``torsional`` m, a patch radius) to the sliding friction of condim 3.
     The defaults are stable at a 2 ms step and let a squeezed box creep by less
-    than 1 mm/s at 1.5x its slip threshold (see docs/world.md).
+    than 1 mm/s at 1.5x its slip threshold (see docs/world.md).  ``solref``
+    applies to every contact of the box but two: the pad's and the palms'
+    (``grip_solref``: compliant layers, so the squeezed pad never loses the box
+    for a step) and the stand's (``support_solref``: overdamped, so the box does
+    not chatter on it as it is lifted off), with ``support_friction`` the
+    stand's Coulomb friction (None: the box's).  docs/world.md, section 5.
     """
 
-    solref: tuple[Pos, Pos] = (0.01, 1.0)
+    solref: tuple[Pos, Pos] = (0.02, 1.0)
     solimp: tuple[float, float, Pos, float, Pos] = (0.95, 0.99, 0.001, 0.5, 2.0)
     condim: Literal[1, 3, 4, 6] = 4
     torsional: NonNeg = 0.01
     margin: NonNeg = 0.0
+    #: the holding contacts (the robot's pad and the partner's palms on the box):
+    #: their own ``solref`` (compliant layers: rubber, skin); None: ``solref``
+    grip_solref: tuple[Pos, Pos] | None = (0.04, 1.0)
+    #: the box's contact with its stand: its own ``solref``; None: ``solref``
+    support_solref: tuple[Pos, Pos] | None = (0.02, 3.0)
+    #: Coulomb friction of the box on its stand; None: the box's
+    support_friction: Pos | None = None
 
     @field_validator("solimp")
     @classmethod

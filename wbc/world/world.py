@@ -52,15 +52,16 @@ from wbc.world.box import (
     add_contact_sensors,
     add_floor,
     add_stand,
+    set_grip_contacts,
     slip_threshold,
 )
 from wbc.world.camera import DepthCamera, add_camera
 from wbc.world.events import EventLog
 from wbc.world.mjcf import Mjcf, add_robot
 from wbc.world.obstacles import DistanceOracle, ObstacleDistance, Obstacles, add_obstacles
-from wbc.world.partner import Partner, PartnerFrame, Person, add_partner
+from wbc.world.partner import Partner, PartnerFrame, Person, add_partner, palm_spread
 from wbc.world.scenario import Scenario, default_scenario_path, load_scenario
-from wbc.world.sensors import PAD_BODY, FTSensor, add_pad
+from wbc.world.sensors import PAD_BODY, PAD_GEOM, FTSensor, add_pad
 from wbc.world.servo import JointServo, add_servo
 
 #: the pad normal may tilt this much from horizontal for ``placement: at_pad`` (rad)
@@ -114,13 +115,14 @@ class World:
         add_floor(mjcf, sc.floor_z)
         add_box(mjcf, sc.box, ph.contact, center, yaw)
         if sc.box.support:
-            add_stand(mjcf, sc.box, center, yaw, sc.floor_z)
+            add_stand(mjcf, sc.box, center, yaw, sc.floor_z, ph.contact)
         u = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         R = np.column_stack([u, np.cross([0.0, 0.0, 1.0], u), [0.0, 0.0, 1.0]])
         self.partner_frame = PartnerFrame(R, center + 0.5 * sc.box.size[0] * u)
         self.person = Person.sample(sc.partner.seed, sc.partner.params, sc.partner.ideal)
         self._partner_names = add_partner(mjcf, self.partner_frame, self.person,
                                           sc.box.size[1], sc.partner.standoff)
+        set_grip_contacts(mjcf, [PAD_GEOM, *self._partner_names["geoms"]], sc.box, ph.contact)
         add_obstacles(mjcf, sc.obstacles)
         add_contact_sensors(mjcf, "ee_pad", "partner_hands", sc.box.support,
                             [o.name for o in sc.obstacles], self.parts.links[0])
@@ -142,7 +144,7 @@ class World:
         g = float(np.linalg.norm(ph.gravity))
         self.partner = Partner(self.person, sc.partner, sc.carry, self.partner_frame,
                                sc.box.mass, sc.box.friction, g, self._actor_every * ph.timestep,
-                               sc.partner.seed)
+                               sc.partner.seed, palm_spread(sc.box.size[1]))
         self._partner_act = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
                                       for a in self._partner_names["actuators"]])
         self._partner_q = np.array([m.jnt_qposadr[mujoco.mj_name2id(
@@ -294,7 +296,8 @@ class World:
         self.monitor.update(t_data, d, sums)
         if self.monitor.dropped and not was_dropped:
             self.partner.on_drop(t_data)
-        self.partner.feel_slip(t, d.xpos[self._box_body], d.xpos[self._hands_body])
+        self.partner.feel_slip(t, d.xpos[self._box_body], d.xmat[self._box_body],
+                               d.xpos[self._hands_body], d.xmat[self._hands_body], sums.hand)
         d.ctrl[self._partner_act] = self.partner.step(t, d.xpos[self._box_body],
                                                       d.actuator_force[self._partner_act])
         if sums.robot_obstacle or self._collisions:
