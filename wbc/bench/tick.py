@@ -15,6 +15,13 @@ placo's ticks contain):
    closest-pair query that feeds it (``CapsuleModel.closest_pairs`` over the
    obstacle points) is timed apart as ``distance_us``.
 
+Engines: every wbc case runs twice, on the compiled tick (``native``,
+:mod:`wbc.native`; the JSON keys ``wbc_basic``, ``wbc_paper_1pt``,
+``wbc_paper_8pt``) and on the Python reference (``wbc_python_*``), same
+problem, same tick.  ``wbc_points_*`` is the fully native tick from the
+obstacle points (``NativeEngine.solve_points``: the closest-pair query inside,
+no pair objects in Python), to compare with ``median_us + distance_us``.
+
 Figures are medians and 99th percentiles over the timed ticks (µs), after
 warm-up, with the garbage collector paused in the timed loop.  This is a
 benchmark: it prints figures and asserts nothing.
@@ -47,7 +54,7 @@ def _circle(T0: pin.SE3, k: int, dt: float) -> tuple[pin.SE3, np.ndarray]:
     return pin.SE3(T0.rotation.copy(), p), np.r_[v, 0.0, 0.0, 0.0]
 
 
-def run_wbc_basic(n_ticks: int, warmup: int = peers.WARMUP) -> dict:
+def run_wbc_basic(n_ticks: int, warmup: int = peers.WARMUP, engine: str = "native") -> dict:
     from wbc.limits import JointPositionLimit, JointVelocityLimit
     from wbc.qp import HierarchicalSolver
     from wbc.robot import load_robot
@@ -63,6 +70,7 @@ def run_wbc_basic(n_ticks: int, warmup: int = peers.WARMUP) -> dict:
     stack = Stack(robot, [[WeightedTask(pose), WeightedTask(posture, peers.POSTURE_COST ** 2)]],
                   [JointPositionLimit(robot), JointVelocityLimit(robot)],
                   HierarchicalSolver(robot.nv), dt)
+    stack.use_engine(engine)
     T0 = pin.SE3(robot.ee_pose())
     Ts = peers.targets(T0, warmup + n_ticks)
     times, pos = [], []
@@ -101,10 +109,16 @@ def _obstacles(robot, n_points: int) -> np.ndarray:
     return np.array(pts)
 
 
-def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP) -> dict:
+def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP,
+                  engine: str = "native", points: bool = False) -> dict:
+    """The paper's stack.  ``points``: the native tick straight from the obstacle
+    points (``NativeEngine.solve_points``: the closest pairs computed inside and
+    timed with the tick; ``distance_us`` is then 0)."""
     from wbc.stack import load_stack
 
     stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+    stack.use_engine(engine)
+    native = stack._native
     robot = stack.robot
     dt = stack.dt
     q = peers.Q0.copy()
@@ -119,17 +133,26 @@ def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP) -> di
     try:
         for k in range(warmup + n_ticks):
             T, v = _circle(T0, k, dt)
-            robot.update(q)
-            t0 = pc()
-            pairs = robot.capsules.closest_pairs(obstacles, max_distance=L_max)[:n_points]
-            t1 = pc()
-            stack.pose.set_target(T, v)
-            q = q + stack.solve(q, pairs) * dt
-            t2 = pc()
+            if points:
+                t0 = t1 = pc()
+                stack.pose.set_target(T, v)
+                q = q + native.solve_points(q, obstacles, max_distance=L_max,
+                                            max_pairs=n_points) * dt
+                t2 = pc()
+                n = n_points
+            else:
+                robot.update(q)
+                t0 = pc()
+                pairs = robot.capsules.closest_pairs(obstacles, max_distance=L_max)[:n_points]
+                t1 = pc()
+                stack.pose.set_target(T, v)
+                q = q + stack.solve(q, pairs) * dt
+                t2 = pc()
+                n = len(pairs)
             if k >= warmup:
                 dist_times.append(t1 - t0)
                 times.append(t2 - t1)
-                n_active.append(len(pairs))
+                n_active.append(n)
     finally:
         gc.enable()
     return {**_stats(times), "distance_us": _stats(dist_times)["median_us"],
@@ -181,36 +204,103 @@ def breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict[str, f
     return {k: float(np.median(v)) / 1e3 for k, v in acc.items()}
 
 
+def native_breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict[str, float]:
+    """Where a native paper-stack tick goes (median µs): the Python side
+    (``pose.set_target``; the call, its arguments and the engine reading the
+    task objects) and, inside the C++ call, kinematics, β + limits, task rows
+    and the levels' solve (the engine's own clock)."""
+    from wbc.stack import load_stack
+
+    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+    stack.use_engine("native")
+    native = stack._native
+    eng = native._eng
+    robot = stack.robot
+    q = peers.Q0.copy()
+    robot.update(q)
+    T0 = pin.SE3(robot.ee_pose())
+    obstacles = _obstacles(robot, n_points)
+    pc = time.perf_counter_ns
+    names = ("pose.set_target", "call, arguments + task sync", "kinematics",
+             "beta + limits", "task rows", "QP levels")
+    acc: dict[str, list[float]] = {k: [] for k in names}
+    gc.disable()
+    try:
+        for k in range(warmup + n_ticks):
+            T, v = _circle(T0, k, stack.dt)
+            robot.update(q)
+            pairs = robot.capsules.closest_pairs(obstacles, max_distance=0.3)[:n_points]
+            t0 = pc()
+            stack.pose.set_target(T, v)
+            t1 = pc()
+            x = eng.solve(q, pairs, None)
+            t2 = pc()
+            q = q + x * stack.dt
+            if k >= warmup:
+                inside = eng.timings
+                vals = ((t1 - t0) / 1e3, (t2 - t1) / 1e3 - sum(inside), *inside)
+                for name, d in zip(names, vals, strict=True):
+                    acc[name].append(d)
+    finally:
+        gc.enable()
+    return {k: float(np.median(v)) for k, v in acc.items()}
+
+
 def run(quick: bool = False) -> dict:
     n = 500 if quick else 5000
-    out = {}
-    wb = run_wbc_basic(n)
+    out: dict = {}
+    wb = run_wbc_basic(n, engine="native")
+    wbp = run_wbc_basic(n, engine="python")
     pk = peers.run_pink(n)
     pl = peers.run_placo(n)
-    out["wbc_basic"] = {k: wb[k] for k in ("median_us", "p99_us")}
-    out["pink_basic"] = {"median_us": pk["median_us"], "p99_us": pk["p99_us"]}
-    out["placo_basic"] = {"median_us": pl["median_us"], "p99_us": pl["p99_us"]}
-    p1 = run_wbc_paper(1, n)
-    p8 = run_wbc_paper(8, n)
-    out["wbc_paper_1pt"] = {k: p1[k] for k in ("median_us", "p99_us", "distance_us")}
-    out["wbc_paper_8pt"] = {k: p8[k] for k in ("median_us", "p99_us", "distance_us")}
+    keep = ("median_us", "p99_us")
+    out["wbc_basic"] = {k: wb[k] for k in keep}
+    out["wbc_python_basic"] = {k: wbp[k] for k in keep}
+    out["pink_basic"] = {k: pk[k] for k in keep}
+    out["placo_basic"] = {k: pl[k] for k in keep}
+    paper = {}
+    for pts in (1, 8):
+        paper[f"wbc_paper_{pts}pt"] = run_wbc_paper(pts, n, engine="native")
+        paper[f"wbc_python_paper_{pts}pt"] = run_wbc_paper(pts, n, engine="python")
+        paper[f"wbc_points_{pts}pt"] = run_wbc_paper(pts, n, engine="native", points=True)
+    for key, r in paper.items():
+        out[key] = {k: r[k] for k in (*keep, "distance_us")}
     from wbc.qp.proxsuite_import import build_name
 
     out["proxsuite_build"] = build_name()
     agree = float(np.max(np.abs(wb["q_final"] - pk["q_final"])))
-    print(f"tick benchmark ({n} timed ticks each; µs per tick; proxsuite build {build_name()})")
-    print(f"{'case':16s} {'median':>8s} {'p99':>8s}   notes")
-    print(f"{'wbc_basic':16s} {wb['median_us']:8.1f} {wb['p99_us']:8.1f}   max EE error "
-          f"{wb['max_pos_err_m'] * 1e3:.4f} mm after {peers.TRANSIENT} s")
-    print(f"{'pink_basic':16s} {pk['median_us']:8.1f} {pk['p99_us']:8.1f}   "
-          f"wbc/pink {wb['median_us'] / pk['median_us']:.2f}x  (final q differ by {agree:.1e} rad)")
-    print(f"{'placo_basic':16s} {pl['median_us']:8.1f} {pl['p99_us']:8.1f}   "
-          f"wbc/placo {wb['median_us'] / pl['median_us']:.2f}x")
-    for name, r in (("wbc_paper_1pt", p1), ("wbc_paper_8pt", p8)):
-        print(f"{name:16s} {r['median_us']:8.1f} {r['p99_us']:8.1f}   closest pairs "
-              f"{r['distance_us']:.1f} µs apart; {r['active_points_mean']:.1f} active points")
+    agree_py = float(np.max(np.abs(wb["q_final"] - wbp["q_final"])))
+    print(f"tick benchmark ({n} timed ticks each; µs per tick; proxsuite build {build_name()}; "
+          "wbc = the native engine, wbc_python = the Python reference)")
+    print(f"{'case':22s} {'median':>8s} {'p99':>8s}   notes")
+    print(f"{'wbc_basic':22s} {wb['median_us']:8.1f} {wb['p99_us']:8.1f}   max EE error "
+          f"{wb['max_pos_err_m'] * 1e3:.4f} mm after {peers.TRANSIENT} s; "
+          f"python/native {wbp['median_us'] / wb['median_us']:.1f}x")
+    print(f"{'wbc_python_basic':22s} {wbp['median_us']:8.1f} {wbp['p99_us']:8.1f}   "
+          f"final q differs from native by {agree_py:.1e} rad")
+    print(f"{'pink_basic':22s} {pk['median_us']:8.1f} {pk['p99_us']:8.1f}   "
+          f"pink/wbc {pk['median_us'] / wb['median_us']:.1f}x  "
+          f"(final q differ by {agree:.1e} rad)")
+    print(f"{'placo_basic':22s} {pl['median_us']:8.1f} {pl['p99_us']:8.1f}   "
+          f"wbc/placo {wb['median_us'] / pl['median_us']:.1f}x")
+    for pts in (1, 8):
+        r, rp = paper[f"wbc_paper_{pts}pt"], paper[f"wbc_python_paper_{pts}pt"]
+        rq = paper[f"wbc_points_{pts}pt"]
+        print(f"{f'wbc_paper_{pts}pt':22s} {r['median_us']:8.1f} {r['p99_us']:8.1f}   "
+              f"closest pairs {r['distance_us']:.1f} µs apart; "
+              f"{r['active_points_mean']:.1f} active points; "
+              f"python/native {rp['median_us'] / r['median_us']:.1f}x")
+        print(f"{f'wbc_python_paper_{pts}pt':22s} {rp['median_us']:8.1f} {rp['p99_us']:8.1f}")
+        print(f"{f'wbc_points_{pts}pt':22s} {rq['median_us']:8.1f} {rq['p99_us']:8.1f}   "
+              f"closest pairs inside (vs {r['median_us'] + r['distance_us']:.1f} µs "
+              "for pairs + tick)")
     bd = breakdown(n // 2)
     out["paper_1pt_breakdown_us"] = bd
-    print("where a paper-stack tick (1 point) goes, median µs: "
+    print("where a Python paper-stack tick (1 point) goes, median µs: "
           + ", ".join(f"{k} {v:.1f}" for k, v in bd.items()))
+    for pts in (1, 8):
+        nb = native_breakdown(n // 2, pts)
+        out[f"native_paper_{pts}pt_breakdown_us"] = nb
+        print(f"where a native paper-stack tick ({pts} point{'s' if pts > 1 else ''}) goes, "
+              "median µs: " + ", ".join(f"{k} {v:.1f}" for k, v in nb.items()))
     return out

@@ -29,6 +29,9 @@ class Backend(ABC):
               cons: Any) -> np.ndarray:
         """Solve one level's QP; ``level`` keys warm starts and cached structures."""
 
+    def reset(self) -> None:  # noqa: B027 - a no-op for backends that cache nothing
+        """Forget cached QP objects and warm starts: the next solve starts cold."""
+
 
 class ProxsuiteBackend(Backend):
     """proxsuite's dense ProxQP.  One QP object per (level, n, n_eq, n_in), created
@@ -49,6 +52,9 @@ class ProxsuiteBackend(Backend):
         self._proxqp = load()
         self._qps: dict[tuple[int, int, int, int, bool], Any] = {}
         self._solved = self._proxqp.QPSolverOutput.PROXQP_SOLVED
+
+    def reset(self) -> None:
+        self._qps.clear()
 
     def _new(self, n: int, n_eq: int, n_in: int, box: bool) -> Any:
         qp = self._proxqp.dense.QP(n, n_eq, n_in, box)
@@ -122,6 +128,9 @@ class QpsolversBackend(Backend):
         self._qpsolvers = qpsolvers
         self._x0: dict[int, np.ndarray] = {}
         self._sparse = solver in qpsolvers.sparse_solvers and solver not in qpsolvers.dense_solvers
+
+    def reset(self) -> None:
+        self._x0.clear()
 
     def solve(self, level, H, g, E, e, cons):
         G = h = None

@@ -165,6 +165,10 @@ class HierarchicalSolver:
         self._no_eq = np.zeros((0, n))
         self._no_e = np.zeros(0)
 
+    def reset(self) -> None:
+        """Forget the backend's warm starts: the next solve starts cold, as a new solver."""
+        self.backend.reset()
+
     def _subproblem(self, k: int, H: np.ndarray, g: np.ndarray, x: np.ndarray, Z: np.ndarray,
                     cons: Constraints) -> np.ndarray:
         """Solve ``min 1/2 z^T H z + g^T z`` s.t. the hard constraints on ``x + Z z``."""
