@@ -25,6 +25,7 @@ import numpy as np
 from wbc.config.loader import load_model
 from wbc.config.stack import (
     CollisionDamperConfig,
+    JointAccelerationConfig,
     JointPositionConfig,
     JointVelocityConfig,
     PoseTaskConfig,
@@ -33,7 +34,13 @@ from wbc.config.stack import (
     StackConfig,
 )
 from wbc.errors import ConfigError, NoSolutionFound
-from wbc.limits import CollisionDamper, JointPositionLimit, JointVelocityLimit, Limit
+from wbc.limits import (
+    CollisionDamper,
+    JointAccelerationLimit,
+    JointPositionLimit,
+    JointVelocityLimit,
+    Limit,
+)
 from wbc.qp import Constraints, HierarchicalSolver, Level, paper_closed_form
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel, load_robot
@@ -117,6 +124,27 @@ class Stack:
         self._inf = np.full(n, np.inf)
         self._ninf = np.full(n, -np.inf)
         self._ctx = TickContext(self.dt, rank_tol=self.solver.rank_tol)
+        #: the compiled tick (``use_engine("native")``), or None: the Python one
+        self._native = None
+
+    @property
+    def engine(self) -> str:
+        """``"python"`` (the reference) or ``"native"`` (:mod:`wbc.native`)."""
+        return "python" if self._native is None else "native"
+
+    def use_engine(self, engine: str) -> None:
+        """Run the ticks in Python (``"python"``, the reference) or in the compiled
+        extension (``"native"``, :mod:`wbc.native`: the same command, one C++
+        call).  Raises :class:`wbc.native.NativeUnavailable` when the extension
+        is not built or the stack uses something it does not support."""
+        if engine == "python":
+            self._native = None
+        elif engine == "native":
+            from wbc.native import NativeEngine
+
+            self._native = NativeEngine(self)
+        else:
+            raise ValueError(f"engine must be 'python' or 'native', got {engine!r}")
 
     def set_posture_reference(self, q: np.ndarray) -> None:
         """Make ``q`` (rad, all controlled joints) the reference of every posture
@@ -134,6 +162,8 @@ class Stack:
             raise ValueError(f"dt must be > 0 s, got {dt}")
         self.dt = float(dt)
         self._ctx.dt = self.dt
+        if self._native is not None:
+            self._native.set_dt(self.dt)
 
     # ------------------------------------------------------------------ pieces
     def beta(self, pairs: Sequence[ClosestPair]) -> float:
@@ -161,7 +191,7 @@ class Stack:
                 us.append(rows[2])
         if lb is None:
             lb, ub = self._ninf, self._inf
-        warnings = []
+        warnings = [w for lim in self.limits for w in getattr(lim, "warnings", ())]
         bad = lb > ub
         if bad.any():   # (a comparison and a reduction: ~1 µs a tick)
             for i in np.flatnonzero(bad):
@@ -217,6 +247,12 @@ class Stack:
         Raises :class:`NoSolutionFound` when a level cannot be solved,
         ``ValueError`` on a bad ``q``.
         """
+        nat = self._native
+        if nat is not None:   # the compiled tick (wbc.native): same result, one call
+            try:
+                return nat.solve(q, pairs, q_ref)
+            finally:
+                self.last_beta, self.last_pairs, self._warnings = nat.beta, pairs, nat.warnings
         if type(q) is not np.ndarray:
             q = np.asarray(q, dtype=float)
         if q.shape != (self.robot.nv,):
@@ -255,9 +291,13 @@ class Stack:
                 raise ValueError(f"no safe command: {exc}, and no earlier valid joint "
                                  "positions to hold") from None
             log.warning("tick not solved, holding position: %s", exc)
+            for lim in self.limits:
+                lim.command_sent(np.zeros(self.robot.nv))
             return Command(np.zeros(self.robot.nv), hold.copy(), self.last_beta, ok=False,
                            message=str(exc))
         self._last_good_q = q.copy()
+        for lim in self.limits:
+            lim.command_sent(qd)
         return Command(qd, base + qd * self.dt, self.last_beta, warnings=list(self._warnings))
 
     def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:
@@ -358,12 +398,35 @@ def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
             limits.append(JointVelocityLimit(robot, c.scale))
         elif isinstance(c, CollisionDamperConfig):
             limits.append(CollisionDamper(c.L_influence, c.L_security, c.xi))
+        elif isinstance(c, JointAccelerationConfig):
+            if isinstance(c.a_max, dict):
+                for jn in c.a_max:
+                    if jn not in robot.joint_index:
+                        raise err(f"not a controlled joint; controlled: {robot.joint_names}",
+                                  f"constraints[{i}].a_max.{jn}", jn)
+                missing = [jn for jn in robot.joint_names if jn not in c.a_max]
+                if missing:
+                    raise err(f"no a_max for the controlled joints {missing}",
+                              f"constraints[{i}].a_max", c.a_max)
+            limits.append(JointAccelerationLimit(robot, c.a_max, braking=c.braking))
+    for lim in limits:   # the acceleration bound stays within the position/velocity box
+        if isinstance(lim, JointAccelerationLimit):
+            lim.set_companions([x for x in limits
+                                if isinstance(x, (JointPositionLimit, JointVelocityLimit))])
     try:
         solver = HierarchicalSolver(robot.nv, cfg.solver.backend, cfg.solver.regularization,
                                     cfg.solver.min_norm, **cfg.solver.settings)
     except (ValueError, TypeError) as exc:
         raise err(str(exc), "solver.backend", cfg.solver.backend) from None
-    return Stack(robot, levels, limits, solver, cfg.dt, names)
+    stack = Stack(robot, levels, limits, solver, cfg.dt, names)
+    if cfg.solver.engine != "python":
+        from wbc.native import NativeUnavailable
+
+        try:
+            stack.use_engine(cfg.solver.engine)
+        except NativeUnavailable as exc:
+            raise err(str(exc), "solver.engine", cfg.solver.engine) from None
+    return stack
 
 
 def load_stack(path: str | Path, robot: RobotModel | None = None) -> Stack:

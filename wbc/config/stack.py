@@ -117,14 +117,29 @@ class CollisionDamperConfig(Strict):
         return self
 
 
-ConstraintConfig = Annotated[JointPositionConfig | JointVelocityConfig | CollisionDamperConfig,
-                             Field(discriminator="type")]
+class JointAccelerationConfig(Strict):
+    """``|q'_k - q'_{k-1}| <= a_max dt`` (:mod:`wbc.limits.joint_acceleration`):
+    ``a_max`` rad/s^2, one value or one per controlled joint (a mapping naming
+    every one); ``braking``: also keep every joint able to stop before its
+    position limit at ``a_max``."""
+
+    type: Literal["joint_acceleration"]
+    a_max: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | \
+        dict[str, Annotated[float, Field(gt=0.0, allow_inf_nan=False)]]
+    braking: bool = True
+
+
+ConstraintConfig = Annotated[JointPositionConfig | JointVelocityConfig | CollisionDamperConfig
+                             | JointAccelerationConfig, Field(discriminator="type")]
 
 
 class SolverConfig(Strict):
-    """``backend``: ``proxsuite`` or a qpsolvers solver name (``osqp``, ``daqp``, ...)."""
+    """``backend``: ``proxsuite`` or a qpsolvers solver name (``osqp``, ``daqp``, ...).
+    ``engine``: ``python`` (the reference) or ``native`` (the compiled tick of
+    :mod:`wbc.native`: the same command in one C++ call; proxsuite only)."""
 
     backend: str = "proxsuite"
+    engine: Literal["python", "native"] = "python"
     regularization: Annotated[float, Field(gt=0.0)] = 1e-10
     min_norm: Literal["auto", "always", "never"] = "auto"
     settings: dict[str, float | int | bool] = Field(default_factory=dict)

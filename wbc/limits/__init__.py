@@ -6,7 +6,9 @@ A limit contributes box bounds ``lb <= q' <= ub`` and/or inequality rows
 
 from wbc.limits.base import Limit
 from wbc.limits.collision_damper import CollisionDamper
+from wbc.limits.joint_acceleration import JointAccelerationLimit
 from wbc.limits.joint_position import JointPositionLimit
 from wbc.limits.joint_velocity import JointVelocityLimit
 
-__all__ = ["CollisionDamper", "JointPositionLimit", "JointVelocityLimit", "Limit"]
+__all__ = ["CollisionDamper", "JointAccelerationLimit", "JointPositionLimit",
+           "JointVelocityLimit", "Limit"]

@@ -21,3 +21,9 @@ class Limit:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Inequality rows ``(C, l, u)`` with ``l <= C q' <= u``, or None."""
         return None
+
+    def command_sent(self, q_dot: np.ndarray) -> None:
+        """The command ``q'`` (rad/s) the stack sent this tick (called by
+        :meth:`wbc.stack.Stack.step`); limits with a memory (joint acceleration)
+        keep it, the others ignore it."""
+        return None
