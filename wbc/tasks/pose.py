@@ -48,24 +48,18 @@ class PoseTask(Task):
         self._desired: pin.SE3 | None = None   # cache of x^_d
         self.target_velocity = np.zeros(6)             # [v; ω] world-aligned (m/s, rad/s)
         self.offset = np.zeros(3)                      # Δx, world frame (m)
-        self._moving = False
         self._M: pin.SE3 | None = None
 
     def set_target(self, pose: pin.SE3, velocity: np.ndarray | None = None) -> None:
-        """Target pose ``x_d`` (world) and its velocity ``x'_d`` ([v; ω], world-aligned)."""
+        """Target pose ``x_d`` (world) and its velocity ``x'_d`` ([v; ω], world-aligned;
+        m/s, rad/s).  Called every tick, so it only stores: the target's body twist
+        is formed where the rows are (:meth:`compute_rows`)."""
         self.target = pin.SE3(pose)
         self._desired = None
-        if velocity is not None:
-            self.target_velocity[:] = velocity
-            self._moving = bool(np.any(self.target_velocity))
+        if velocity is None:
+            self.target_velocity.fill(0.0)
         else:
-            self.target_velocity[:] = 0.0
-            self._moving = False
-        if self._moving:
-            # the target's body twist: world-aligned [v; ω] rotated into the target frame
-            Rt = self.target.rotation.T
-            self._nu = np.concatenate([Rt @ self.target_velocity[:3],
-                                       Rt @ self.target_velocity[3:]])
+            self.target_velocity[:] = velocity
 
     def set_offset(self, offset: np.ndarray) -> None:
         """Admittance offset ``Δx`` (world frame, m), added to the target translation."""
@@ -104,6 +98,9 @@ class PoseTask(Task):
         A = pin.Jlog6(Mi) @ pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
         b = self.gain * pin.log6(Mi).vector
         b *= -1.0                                               # e = log6(M) = -log6(M^-1)
-        if self._moving:
-            b += pin.Jlog6(Mi.inverse()) @ self._nu
+        v = self.target_velocity
+        if v.any():
+            # ν_d: the target's body twist, world-aligned [v; ω] rotated into its frame
+            Rt = Md.rotation.T
+            b += pin.Jlog6(Mi.inverse()) @ np.concatenate([Rt @ v[:3], Rt @ v[3:]])
         return A, b
