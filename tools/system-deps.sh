@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Debian packages the simulated world's depth camera needs: MuJoCo's offscreen
-# renderer on the CPU (Mesa llvmpipe), through EGL (preferred) or OSMesa.
+# Debian packages wbc needs beyond its Python wheels: the simulated world's
+# depth camera (MuJoCo's offscreen renderer on the CPU, Mesa llvmpipe, through
+# EGL (preferred) or OSMesa) and the C++ compiler that builds the native tick
+# (wbc/native, against the venv's own pinocchio/proxsuite headers).
 #
 #   tools/system-deps.sh            install what is missing (as root), else do nothing
 #   tools/system-deps.sh --check    only say what is missing (exit 1 if something is)
@@ -13,6 +15,8 @@ set -euo pipefail
 # EGL + GL dispatch (glvnd), Mesa's EGL vendor library and its software (DRI)
 # driver: what mujoco.egl needs on a machine without a GPU.
 required=(libegl1 libegl-mesa0 libgl1 libglx-mesa0 libopengl0 libgl1-mesa-dri)
+# the native tick's compiler (./dev builds wbc/native with it)
+command -v g++ >/dev/null 2>&1 || required+=(g++)
 # OSMesa: the fallback backend (MUJOCO_GL=osmesa); installed when the release has it.
 optional=(libosmesa6)
 
