@@ -1134,11 +1134,10 @@ static std::vector<Pair> read_pairs(const Engine &eng, const py::handle &pairs) 
   return out;
 }
 
-static py::array_t<double> py_solve(Engine &eng, py::handle q_obj, py::handle pairs,
-                                    py::handle q_ref) {
-  Vec q = check_q(eng, q_obj);
-  eng.sync(q);
-  std::vector<Pair> pv = read_pairs(eng, pairs);
+// the tick with its pairs: q_ref (None or nv values) checked, NoSolution raised
+// as wbc's NoSolutionFound
+static py::array_t<double> solve_with(Engine &eng, const Vec &q, const std::vector<Pair> &pv,
+                                      py::handle q_ref) {
   Vec qr;
   const Vec *qrp = nullptr;
   if (!q_ref.is_none()) {
@@ -1155,6 +1154,14 @@ static py::array_t<double> py_solve(Engine &eng, py::handle q_obj, py::handle pa
   return {};
 }
 
+static py::array_t<double> py_solve(Engine &eng, py::handle q_obj, py::handle pairs,
+                                    py::handle q_ref) {
+  Vec q = check_q(eng, q_obj);
+  eng.sync(q);
+  std::vector<Pair> pv = read_pairs(eng, pairs);
+  return solve_with(eng, q, pv, q_ref);
+}
+
 // closest pairs from obstacle points, then the tick: nothing per pair in Python
 static py::array_t<double> py_solve_points(Engine &eng, py::handle q_obj, CArray points,
                                            bool per_link, double max_distance, long max_pairs,
@@ -1168,20 +1175,7 @@ static py::array_t<double> py_solve_points(Engine &eng, py::handle q_obj, CArray
   eng.update_kinematics(q);
   std::vector<Pair> pv = eng.closest_pairs(P, per_link, max_distance);
   if (max_pairs >= 0 && (long)pv.size() > max_pairs) pv.resize(max_pairs);
-  Vec qr;
-  const Vec *qrp = nullptr;
-  if (!q_ref.is_none()) {
-    CArray a = CArray::ensure(q_ref);
-    if (!a || a.size() != eng.nv()) throw py::value_error("q_ref has the wrong shape");
-    qr = Eigen::Map<const Vec>(a.data(), eng.nv());
-    qrp = &qr;
-  }
-  try {
-    return to_numpy(eng.solve(q, pv, qrp));
-  } catch (const NoSolution &e) {
-    raise_no_solution(e);
-  }
-  return {};
+  return solve_with(eng, q, pv, q_ref);
 }
 
 }  // namespace wbc_native
