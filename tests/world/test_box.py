@@ -104,6 +104,13 @@ def test_the_holding_contacts_are_compliant_layers_and_the_stand_is_damped(make_
         assert m.geom_friction[g][0] == pytest.approx(world.scenario.box.friction)
     np.testing.assert_allclose(m.geom_solref[gid["stand"]], c.support_solref)
     np.testing.assert_allclose(m.geom_solref[gid["box"]], c.solref)
+    # the stand outranks the box: its own friction (a box on a wooden table), not the
+    # box's rubber-like 0.6, and its cardboard bottom as compliant as the pad's layer
+    assert m.geom_priority[gid["stand"]] > m.geom_priority[gid["box"]]
+    assert c.support_friction == pytest.approx(0.35)
+    assert m.geom_friction[gid["stand"]][0] == pytest.approx(0.35)
+    assert m.geom_friction[gid["box"]][0] == pytest.approx(world.scenario.box.friction)
+    assert c.support_solref[0] == pytest.approx(c.grip_solref[0]) and c.support_solref[1] > 1
 
 
 def test_a_squeezed_box_never_loses_the_pad_for_a_step(make_world, tracker):

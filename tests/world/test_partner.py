@@ -169,3 +169,39 @@ def test_holding_the_box_still_the_partner_feels_no_slip(make_world, tracker):
     tracker(world, [0.0, 0.0, 0.0], 100.0, 1.0).run(2.0)
     assert world.partner.slips_felt == 0
     assert world.partner.slip_speed < 0.002
+
+
+def test_the_hands_path_bows_across_the_carry_in_the_horizontal_plane(make_world):
+    """Hand paths are not straight (Atkeson & Hollerbach 1985; Flash 1987): the
+    partner's plan bows by ``path_curvature`` x its length half-way through the
+    carry, in the horizontal plane, across the path; ``path_bow`` < 0 into the box."""
+    k = 0.05
+    world = make_world(partner={"ideal": True, "params": {"path_curvature": k,
+                                                          "path_bow": -0.5}})
+    pa, carry = world.partner, world.scenario.carry
+    disp = np.asarray(carry.displacement)
+    b = pa.bow
+    assert np.linalg.norm(b) == pytest.approx(k * np.linalg.norm(disp))
+    assert b[2] == pytest.approx(0.0)
+    assert b @ np.array([disp[0], disp[1], 0.0]) == pytest.approx(0.0, abs=1e-12)
+    u = pa.frame.R[:, 0]                    # from the robot towards the partner
+    assert b @ u < -0.9 * np.linalg.norm(b)   # away from the body: into the box
+    # ideal: no reaction delay, pace 1: half-way at cue + T/2, where the bow peaks
+    world.robot.clock.sleep_until(carry.start_time + 0.5 * carry.duration)
+    np.testing.assert_allclose(pa.plan, 0.5 * disp + b, atol=1e-3)
+    # the other way round, and none for an ideal person
+    other = make_world(partner={"ideal": True, "params": {"path_curvature": k,
+                                                          "path_bow": 0.5}})
+    np.testing.assert_allclose(other.partner.bow, -b)
+    assert not np.any(make_world(partner={"ideal": True}).partner.bow)
+
+
+def test_the_path_parameters_are_drawn_last_so_earlier_people_are_unchanged():
+    from dataclasses import fields
+
+    names = [f.name for f in fields(Person)]
+    assert names[-2:] == ["path_curvature", "path_bow"]
+    assert IDEAL["path_curvature"] == 0.0
+    for seed in (1, 2, 3, 4):
+        p = Person.sample(seed)
+        assert 0.02 <= p.path_curvature <= 0.05 and -1.0 <= p.path_bow <= 1.0

@@ -24,11 +24,18 @@ force when an object is lifted; Flanagan & Wing 1997):
   pitching moment when the shares differ by up to 11 N.
 
 **The lift** (``lift`` m over ``lift_time`` s from the cue, minimum jerk,
-then absorbed into the carry as it proceeds): the teacher takes the box clear
-of its support at once instead of along the slow start of the minimum-jerk
-carry, so the load moves onto the two carriers while the partner is still
-taking up their share (the partner's over-lift on a box that has not left its
-support otherwise saturates the friction of their palms).
+then absorbed into the carry as it proceeds): the teacher starts lifting at
+the cue instead of along the slow start of the minimum-jerk carry, so the
+load moves onto the two carriers while the partner is still taking up their
+share (the partner's over-lift on a box that has not left its support
+otherwise saturates the friction of their palms), but gently: 4 mm over
+1.2 s, a load ramp rather than a jerk (people ramp the load force before an
+object moves: Johansson & Westling 1984).  The stand then unloads gradually
+and the difference between the two squeezes, which its friction held while
+the box rested on it, is let go as the box slides into the balance of the
+two squeezes, slowly enough for the admittance to follow (issue 5; the
+earlier 8 mm over 0.5 s unloaded the stand's last few N within one F/T
+sample: with the 2 kg box of ``generalize``, 4-5 N of squeeze error).
 
 The squeeze is regulated by the same admittance controller the robot uses
 (the teacher's hand on the arm feels the force); it is smooth because the
@@ -77,8 +84,8 @@ class TeacherGrip:
     carry: float = 2.2
     delay: float = 0.6
     rise: float = 2.5
-    lift: float = 0.008
-    lift_time: float = 0.5
+    lift: float = 0.004
+    lift_time: float = 1.2
 
     def __post_init__(self) -> None:
         if not (self.hold > 0 and self.carry > 0):

@@ -27,7 +27,13 @@ the start) is, once the hands are on the box::
 
 - ``plan(t)``: the carry displacement (scenario ``carry``) along a minimum-jerk
   profile (Flash & Hogan 1985), started ``reaction_delay`` after the lift cue and
-  stretched by the person's own ``pace`` (their duration / the nominal one);
+  stretched by the person's own ``pace`` (their duration / the nominal one),
+  **bowed** by ``sin(pi s) b`` (``s`` the minimum-jerk phase): hand paths curve
+  by a few % of their length (Atkeson & Hollerbach 1985; Flash 1987; Uno,
+  Kawato & Suzuki 1989), lateral ones in the horizontal plane, so ``b`` is
+  horizontal, across the path, ``path_curvature`` x its length, towards the
+  body (off the box) or away from it (:meth:`Partner.bow_vector`); a stiff
+  position-controlled arm cannot absorb that, an admittance follows it;
 - ``follow_u(t)``: the box's displacement along u seen ``reaction_delay`` ago
   (the person partly follows the robot's lead along the squeeze axis, weight
   ``a = follow_gain``);
@@ -134,13 +140,20 @@ PARAMETERS: dict[str, Param] = {
     "slip_latency": Param((0.06, 0.09), (0.0, 1.0), "s",
                           "latency of the slip-triggered grip response "
                           "(Johansson & Westling 1987)"),
+    "path_curvature": Param((0.02, 0.05), (0.0, 0.3), "-",
+                            "largest deviation of the hands' path from the straight line, "
+                            "fraction of its length (Atkeson & Hollerbach 1985; Flash 1987; "
+                            "Uno, Kawato & Suzuki 1989)"),
+    "path_bow": Param((-1.0, 1.0), (-1.0, 1.0), "-",
+                      "which way the path bows: > 0 towards the body (the hands off the "
+                      "box), < 0 away from it, into the box (assumption: either way)"),
 }
 
 #: what ``ideal`` sets: a noiseless, drift-free, undelayed person at nominal pace,
 #: who lifts half the weight and squeezes exactly as intended (no slip reflex)
 IDEAL = {"reaction_delay": 0.0, "pace": 1.0, "force_drift": 0.0, "position_drift": 0.0,
          "force_noise": 0.0, "tremor_amplitude": 0.0, "follow_gain": 0.0, "load_share": 0.5,
-         "follow_time": 0.3, "slip_response": 0.0}
+         "follow_time": 0.3, "slip_response": 0.0, "path_curvature": 0.0}
 
 
 @dataclass(frozen=True)
@@ -169,6 +182,8 @@ class Person:
     grip_rise_time: float
     slip_response: float
     slip_latency: float
+    path_curvature: float = 0.0
+    path_bow: float = 1.0
 
     @classmethod
     def sample(cls, seed: int, overrides: dict[str, float] | None = None,
@@ -357,6 +372,7 @@ class Partner:
         self.box_mass = box_mass
         self.path = CarryPath(np.asarray(carry.displacement), [np.asarray(w) for w in
                                                                carry.waypoints])
+        self.bow = self.bow_vector(frame, self.path, person)
         rng = np.random.default_rng([seed, 0xFA11])
         self.slip_threshold = box_mass * gravity / (2.0 * box_friction)
         self.nominal_force = (1.0 + person.grip_margin) * self.slip_threshold
@@ -379,6 +395,28 @@ class Partner:
         self.intended_force = 0.0        #: N, the force the person means to squeeze with now
         self.eq = np.array([self.initial_offset(), 0.0, 0.0])
         self.plan = np.zeros(3)
+
+    @staticmethod
+    def bow_vector(frame: PartnerFrame, path: CarryPath, person: Person) -> np.ndarray:
+        """The largest deviation of the hands' path from the straight line (m,
+        world), reached half-way: ``path_curvature`` x the path's length, in
+        the horizontal plane, across the path's horizontal direction (hand
+        paths of lateral arm movements bow in the horizontal plane, towards or
+        away from the body; Flash 1987; Uno, Kawato & Suzuki 1989), away from
+        the body (along u, off the box) for ``path_bow`` > 0."""
+        if person.path_curvature <= 0 or path.length <= 0:
+            return np.zeros(3)
+        u = np.asarray(frame.R[:, 0], float)
+        d = path.points[-1] - path.points[0]
+        h = np.array([d[0], d[1], 0.0])
+        n = np.array([-h[1], h[0], 0.0])
+        if np.linalg.norm(n) < 1e-9 * max(np.linalg.norm(d), 1e-12):
+            n = np.array([u[0], u[1], 0.0])       # a vertical path: bow along u
+        n /= np.linalg.norm(n)
+        if n @ u < 0:
+            n = -n
+        sign = 1.0 if person.path_bow >= 0 else -1.0
+        return sign * person.path_curvature * path.length * n
 
     @property
     def approach_time(self) -> float:
@@ -489,7 +527,11 @@ class Partner:
         elif tau >= 1.0:
             plan, ff = self.path.points[-1], None
         else:
-            plan, tangent = self.path.at_with_tangent(min_jerk(tau))
+            ph = min_jerk(tau)
+            plan, tangent = self.path.at_with_tangent(ph)
+            # the path bows (sin(pi ph)): hand paths are not quite straight
+            plan = plan + math.sin(math.pi * ph) * self.bow
+            tangent = tangent + math.pi * math.cos(math.pi * ph) * self.bow
             d1, d2 = min_jerk_derivatives(tau)
             # the person drives their own planned motion (feed-forward of the
             # impedance's damping and the arm's inertia), as people do when they move

@@ -71,9 +71,13 @@ class ContactConfig(Strict):
     than 1 mm/s at 1.5x its slip threshold (see docs/world.md).  ``solref``
     applies to every contact of the box but two: the pad's and the palms'
     (``grip_solref``: compliant layers, so the squeezed pad never loses the box
-    for a step) and the stand's (``support_solref``: overdamped, so the box does
-    not chatter on it as it is lifted off), with ``support_friction`` the
-    stand's Coulomb friction (None: the box's).  docs/world.md, section 5.
+    for a step) and the stand's (``support_solref``: the box's cardboard
+    bottom, a compliant layer like the pad's, overdamped so the box does not
+    chatter on it as it is lifted off), with ``support_friction`` the stand's
+    Coulomb friction: 0.35, a cardboard or plastic box on a wooden or laminate
+    table (static friction of paper/board on wood 0.3-0.4; TAPPI T 815 inclined-
+    plane tests of corrugated board, 0.3-0.5; None: the box's).
+    docs/world.md, section 5.
     """
 
     solref: tuple[Pos, Pos] = (0.02, 1.0)
@@ -84,10 +88,11 @@ class ContactConfig(Strict):
     #: the holding contacts (the robot's pad and the partner's palms on the box):
     #: their own ``solref`` (compliant layers: rubber, skin); None: ``solref``
     grip_solref: tuple[Pos, Pos] | None = (0.04, 1.0)
-    #: the box's contact with its stand: its own ``solref``; None: ``solref``
-    support_solref: tuple[Pos, Pos] | None = (0.02, 3.0)
-    #: Coulomb friction of the box on its stand; None: the box's
-    support_friction: Pos | None = None
+    #: the box's contact with its stand: its own ``solref`` (the cardboard bottom:
+    #: as compliant as the pad's layer, overdamped); None: ``solref``
+    support_solref: tuple[Pos, Pos] | None = (0.04, 1.5)
+    #: Coulomb friction of the box on its stand (a box on a wooden table); None: the box's
+    support_friction: Pos | None = 0.35
 
     @field_validator("solimp")
     @classmethod
