@@ -6,7 +6,7 @@ demonstrations in the simulated world (a 0.8 kg box carried 0.25 m), learn the
 Carry stage (GMR over the demos, then the motion and force DMPs), generalise it
 to the default task (a 1 kg box, so a larger force goal, and another goal),
 then carry the box with force control past a forearm that comes at the elbow at
-4 s, and print a summary.
+4 s (the carry's stack, ``tasks/carry.yaml``), and print a summary.
 
 :func:`run_kinematic_demo` is the core alone: a kinematic run of the paper's
 stack (``tasks/avoid.yaml``) on Baxter's right arm with perfect joint tracking
@@ -75,13 +75,17 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     """The main job; see the module docstring.  ``hook(controller, world)``, if
     given, is called before each run of the controller starts (the four
     demonstrations and the carry; e.g. to attach a live view);
-    ``duration`` (s) overrides the scenario's.  ``stack``: the main job runs the
-    paper's stack, ``tasks/avoid.yaml``; another is refused."""
+    ``duration`` (s) overrides the scenario's.  ``stack``: the carry runs the
+    carry's stack, ``tasks/carry.yaml`` (the paper's with the carry's repulsion
+    and a joint acceleration limit, docs/transport.md); ``tasks/avoid.yaml``,
+    the paper's as printed, may be asked for instead; another is refused."""
     from wbc.errors import WbcError
 
-    if stack is not None and Path(stack).resolve() != (ROOT / "tasks" / "avoid.yaml").resolve():
-        raise WbcError(f"the main job runs tasks/avoid.yaml (got --stack {stack}); use "
-                       "wbc.transport.experiments.carry from Python for another stack")
+    shipped = {(ROOT / "tasks" / n).resolve() for n in ("carry.yaml", "avoid.yaml")}
+    if stack is not None and Path(stack).resolve() not in shipped:
+        raise WbcError(f"the main job runs tasks/carry.yaml or tasks/avoid.yaml (got --stack "
+                       f"{stack}); use wbc.transport.experiments.carry from Python for "
+                       "another stack")
     from tqdm import tqdm
 
     from wbc.transport.experiments import carry, learn_from_teaching, metrics
@@ -104,7 +108,7 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     steps.set_postfix_str("generalising and carrying past the obstacle")
     m_ratio = sc.box.mass / teach.box.mass
     run = carry(sc, stage, seed=sc.partner.seed, force_control=True, obstacles=True,
-                goal_shift=d, force_scale=m_ratio, hook=hook)
+                goal_shift=d, force_scale=m_ratio, hook=hook, stack=stack)
     steps.update()
     met = metrics(run)
     from wbc.transport.figures import experiment_figures

@@ -16,6 +16,7 @@ recovery (A22-A23) weighted ``β``; joint position and velocity limits hard.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -404,6 +405,9 @@ def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
                     if jn not in robot.joint_index:
                         raise err(f"not a controlled joint; controlled: {robot.joint_names}",
                                   f"constraints[{i}].a_max.{jn}", jn)
+                    if not (math.isfinite(c.a_max[jn]) and c.a_max[jn] > 0):
+                        raise err("a_max must be finite and greater than 0 rad/s^2",
+                                  f"constraints[{i}].a_max.{jn}", c.a_max[jn])
                 missing = [jn for jn in robot.joint_names if jn not in c.a_max]
                 if missing:
                     raise err(f"no a_max for the controlled joints {missing}",

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.conftest import ROOT
 from wbc.transport.experiments import (
     CarryRun,
     _worst,
@@ -155,3 +156,34 @@ def test_partner_2_carry_has_no_contact_dropout_and_a_bounded_lift_off():
     assert seen["world"].partner.slips_felt == 0
     assert m["force_err_max_N"] < 2.5        # the lift-off, the worst of the carry
     assert m["carried_force_err_max_N"] < 1.2
+
+
+def test_the_carry_runs_its_own_stack_and_perception_sees_as_far():
+    """The carries use tasks/carry.yaml (the paper's stack with the carry's
+    repulsion and a joint acceleration limit); the perception reports pairs from
+    beyond its L_max, so that β never jumps when an obstacle comes into view."""
+    from wbc.limits import JointAccelerationLimit
+    from wbc.stack import load_stack
+    from wbc.transport.experiments import CARRY_STACK, perception_config
+
+    stack = load_stack(CARRY_STACK)
+    assert any(isinstance(lim, JointAccelerationLimit) for lim in stack.limits)
+    L_max = stack.repulsion.L_max
+    assert L_max > 0.3 and stack.repulsion.L_min == pytest.approx(0.1)
+    cfg = perception_config(stack)
+    assert cfg.distance.max_distance >= L_max + 0.1 - 1e-12
+    assert cfg.roi.max_distance >= cfg.distance.max_distance
+    paper = load_stack(ROOT / "tasks" / "avoid.yaml")     # the paper's: unchanged reach
+    assert perception_config(paper).distance.max_distance == pytest.approx(0.4)
+
+
+def test_obstacle_partner_2_meets_the_targets(tmp_path):
+    """Fig. C4b with partner 2 (the largest EE deviation of the four): the
+    forearm is avoided beyond L_min with the squeeze and the EE path kept."""
+    res = run_experiment("obstacle", tmp_path, seed=2)
+    p = res["per_partner"]["partner_2"]
+    assert p["min_obstacle_dist_m"] > 0.1 and p["collisions"] == 0
+    assert p["force_err_max_N"] <= 2.5
+    assert p["ee_dev_max_m"] <= 0.005
+    assert p["qp_failures"] == 0 and p["joint_limit_violations"] == 0
+    assert not p["dropped"] and not p["crushed"]

@@ -84,7 +84,8 @@ def test_bad_settings_are_clear_errors(carry_setup):
     for kw, word in ((dict(grasp_gain=0.0), "grasp_gain"), (dict(grasp_ramp=-1.0), "grasp_ramp"),
                      (dict(posture_reference="elsewhere"), "posture_reference"),
                      (dict(sag_gain=-1.0), "sag_gain"), (dict(integrate="both"), "integrate"),
-                     (dict(grasp_release=-0.1), "grasp_release")):
+                     (dict(grasp_release=-0.1), "grasp_release"),
+                     (dict(posture_release=-1.0), "posture_release")):
         with pytest.raises(ValueError, match=word):
             _controller(world, stack, stage, **kw)
 
@@ -105,3 +106,82 @@ def test_padded_obstacles_shrink_every_distance():
     np.testing.assert_allclose(p.p_obstacle, [0.15, 0, 0])
     np.testing.assert_allclose(np.linalg.norm(p.p_robot - p.p_obstacle), p.distance)
     assert PaddedObstacles(Src(), 0.05).speed_scale == 0.5
+
+
+def _elbow_source(stack, until, offset=(0.0, 0.25, 0.0)):
+    """An obstacle 25 cm from the initial elbow until ``until`` s, then none."""
+    robot = stack.robot
+    elbow = robot.frame_pose(robot.frame_id("right_lower_elbow")).translation.copy()
+
+    class Src:
+        speed_scale = 1.0
+
+        def pairs(self, t, q):
+            if t >= until:
+                return ()
+            robot.update(q)
+            return robot.capsules.closest_pairs((elbow + np.asarray(offset))[None],
+                                                max_distance=0.5)
+
+    return Src()
+
+
+@pytest.mark.parametrize("release", [0.5, 0.0])
+def test_posture_reference_is_released_smoothly_when_the_obstacle_goes(carry_setup, release):
+    """While an obstacle is within L_max the posture reference is held; when it
+    goes, the reference is released towards the measured posture by dt/τ a tick
+    (τ = ``posture_release``), not snapped to it (the snap, ``posture_release=0``,
+    ended the recovery's motion within a tick: a squeeze transient)."""
+    world, stack, stage = carry_setup()
+    stack.robot.update(world.robot.joint_state().q)
+    post = next(wt.task for lv in stack.levels for wt in lv
+                if type(wt.task).__name__ == "PostureTask")
+    ctrl = _controller(world, stack, stage, posture_release=release,
+                       obstacles=None)
+    ctrl.obstacles = _elbow_source(stack, until=0.3)
+    gaps, refs = [], []
+
+    def on_tick(k, n):
+        if k == 20:                        # obstacle near: make the held reference differ
+            post.reference = post.reference + 0.05
+        q = ctrl.log.q[-1]
+        refs.append(post.reference.copy())
+        gaps.append(float(np.max(np.abs(post.reference - q[post.index]))))
+
+    L = ctrl.run(0.5, on_tick=on_tick).arrays()
+    free = np.flatnonzero(L["beta"] >= 1.0)
+    first = free[free > 20][0]             # the first tick with the obstacle gone
+    assert np.all(L["beta"][1:first] < 1.0)
+    before = gaps[first - 1]
+    assert before > 0.03                   # held while the obstacle was near
+    if release > 0:
+        # one tick later the reference has moved by dt/τ of the gap, no more
+        step = np.max(np.abs(refs[first + 1] - refs[first]))
+        assert step <= before * ctrl.dt / release + 2e-3
+        assert gaps[first + 1] > 0.5 * before
+        assert np.all(np.diff(gaps[first + 1:]) < 1e-3)   # then shrinks steadily
+        assert gaps[-1] < 0.7 * before
+    else:
+        assert gaps[first + 1] < 1e-9      # the snap: tracking at once
+
+
+def test_a_hold_still_tick_is_reported_to_the_limits(carry_setup):
+    """When the loop holds the arm still itself (a stale sensor, a stale camera),
+    the acceleration limit's previous command is the zero it sent."""
+    from wbc.limits import JointAccelerationLimit
+
+    world, stack, stage = carry_setup()
+    acc = JointAccelerationLimit(stack.robot, 4.0)
+    stack.limits.append(acc)
+    ctrl = _controller(world, stack, stage)
+
+    class Stale:
+        speed_scale = 0.0
+
+        def pairs(self, t, q):
+            return ()
+
+    ctrl.obstacles = Stale()
+    acc.command_sent(np.full(stack.robot.nv, 0.3))
+    ctrl.run(0.03)
+    np.testing.assert_array_equal(acc.previous, 0.0)

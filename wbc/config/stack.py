@@ -8,6 +8,7 @@ thresholds are the repulsion task's ``L_min`` / ``L_max``.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -124,9 +125,15 @@ class JointAccelerationConfig(Strict):
     position limit at ``a_max``."""
 
     type: Literal["joint_acceleration"]
-    a_max: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | \
-        dict[str, Annotated[float, Field(gt=0.0, allow_inf_nan=False)]]
+    a_max: float | dict[str, float]
     braking: bool = True
+
+    @field_validator("a_max")
+    @classmethod
+    def _positive(cls, v: float | dict[str, float]) -> float | dict[str, float]:
+        if not isinstance(v, dict) and not (math.isfinite(v) and v > 0):
+            raise ValueError(f"a_max must be finite and greater than 0 rad/s^2, got {v}")
+        return v   # per joint: checked with the robot's joint names (wbc.stack)
 
 
 ConstraintConfig = Annotated[JointPositionConfig | JointVelocityConfig | CollisionDamperConfig

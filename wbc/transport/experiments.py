@@ -29,16 +29,18 @@ from pathlib import Path
 import numpy as np
 
 EXPERIMENTS = ("position-only", "force-control", "interference", "generalize", "obstacle")
-#: the carry's repulsion speed ``v_max`` (m/s, A.3), set on the stack of ``tasks/avoid.yaml``
-#: (which keeps the core's 0.25): the scenario's forearm closes on the elbow at up to
-#: 0.7 m/s, and Baxter's one redundant DOF needs ~0.5 rad of shoulder and wrist to clear
-#: 10 cm; at 0.25 m/s the elbow came to 9 cm of it, at 0.45 it stayed beyond 10 cm while
-#: the partners' false slips made them squeeze harder; with the arm pushing the partners'
-#: hands back 2 cm further (their own grip, docs/transport.md) 0.45 left 99.4 mm for
-#: partner 4, 0.5 keeps 101-104 mm
-CARRY_REPULSION_SPEED = 0.5
 PARTNERS = (1, 2, 3, 4)
 ROOT = Path(__file__).resolve().parents[2]
+#: the carry's stack: the paper's, with the carry's repulsion (its own ``L_max`` and
+#: ``v_max``) and a joint acceleration limit (docs/transport.md, "The avoidance")
+CARRY_STACK = ROOT / "tasks" / "carry.yaml"
+#: the carry controller's integral gain on the EE position error (1/s, on top of the
+#: stack's K_e = 5; ``CarryController.sag_gain``, 5 by default and in the teaching):
+#: the load the servos give way to changes as the avoidance and the partner move the
+#: arm; at 5 1/s the EE trailed that change by 4.5-5.5 mm (obstacle, partners 2 and
+#: 4), at 10 1/s by 3.6-4.6 mm, and force-control's worst error fell from 1.95 to
+#: 1.52 N (docs/transport.md)
+CARRY_SAG_GAIN = 10.0
 
 
 @dataclass
@@ -82,7 +84,8 @@ def learn_from_teaching(sc, seed: int = 0, out: Path | None = None,
 def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
           start: np.ndarray | None = None, goal_shift: np.ndarray | None = None,
           force_scale: float = 1.0, perception: bool = False,
-          hook: Callable | None = None, perception_pad: float = 0.0) -> CarryRun:
+          hook: Callable | None = None, perception_pad: float = 0.0,
+          stack: str | Path | None = None) -> CarryRun:
     """One carry in ``sc`` with partner ``seed``; returns the logs.
 
     ``goal_shift`` (m, world): the carry's displacement (default: the learned
@@ -91,7 +94,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
     the world's ground truth, with every perceived distance shrunk by
     ``perception_pad`` (m; :class:`~wbc.transport.sources.PaddedObstacles`);
     ``hook(controller, world)`` is called before the carry starts (e.g. to
-    attach a live view)."""
+    attach a live view); ``stack``: the task stack YAML (default
+    :data:`CARRY_STACK`, ``tasks/carry.yaml``)."""
     from wbc.control.admittance import AdmittanceController
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
@@ -105,9 +109,7 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
     if not perception:
         s.camera.enabled = False
     world = World(s)
-    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
-    if stack.repulsion is not None:
-        stack.repulsion.v_max = CARRY_REPULSION_SPEED
+    stack = load_stack(CARRY_STACK if stack is None else stack)
     model = stack.robot
     model.update(world.robot.joint_state().q)
     p0 = model.ee_pose().translation.copy()
@@ -121,16 +123,19 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
             from wbc.perception.source import PerceptionSource
 
             source = PerceptionSource.from_config(world.robot, model,
-                                                  ROOT / "tasks" / "perception.yaml")
+                                                  perception_config(stack))
             if perception_pad > 0:
                 from wbc.transport.sources import PaddedObstacles
 
                 source = PaddedObstacles(source, perception_pad)
         else:
-            source = TruthObstacles(world.truth)
+            # (pairs from beyond the repulsion's reach: no β jump when one comes in)
+            source = TruthObstacles(world.truth, max(0.5, stack.repulsion.L_max + 0.1)
+                                    if stack.repulsion is not None else 0.5)
     ctrl = CarryController(world.robot, stack, stage,
                            admittance=AdmittanceController() if force_control else None,
-                           obstacles=source, start_time=s.carry.start_time)
+                           obstacles=source, start_time=s.carry.start_time,
+                           sag_gain=CARRY_SAG_GAIN)
     if hook is not None:
         hook(ctrl, world)
     log = ctrl.run(s.duration).arrays()
@@ -141,6 +146,23 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
                    tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference))
     world.close()
     return run
+
+
+def perception_config(stack, path: str | Path | None = None):
+    """``tasks/perception.yaml`` (or ``path``), made to see as far as the stack's
+    repulsion reaches: pairs up to ``L_max + 0.1`` m and points up to 0.1 m
+    beyond that (the file's margins around the paper's ``L_max`` = 0.3 m).  A
+    pair first reported inside ``L_max`` would make β jump (the carry's stack
+    starts its repulsion at 0.6 m, beyond the file's 0.4 m)."""
+    from wbc.perception.config import load_perception_config
+
+    cfg = load_perception_config(path or ROOT / "tasks" / "perception.yaml")
+    if stack.repulsion is not None:
+        reach = stack.repulsion.L_max + 0.1
+        if cfg.distance.max_distance < reach:
+            cfg.distance.max_distance = reach
+            cfg.roi.max_distance = max(cfg.roi.max_distance, reach + 0.1)
+    return cfg
 
 
 def force_samples(run: CarryRun) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -61,6 +61,7 @@ from wbc.interface import RobotInterface
 from wbc.learning.stage import StagePrimitive
 from wbc.robot.capsules import ClosestPair
 from wbc.stack import Stack
+from wbc.tasks import PostureTask
 
 
 class ObstacleSource(Protocol):
@@ -135,7 +136,9 @@ class CarryController:
 
     Args:
         robot: the robot (simulated or real).
-        stack: the task stack (``tasks/avoid.yaml``); its robot model is the
+        stack: the task stack (``tasks/carry.yaml`` in the experiments, the paper's
+            ``tasks/avoid.yaml`` with the carry's repulsion and an acceleration
+            limit); its robot model is the
             controller's own kinematics.
         stage: a Carry stage primitive (x, y, z and the squeeze force).
         admittance: the force controller, or None for position control only.
@@ -159,6 +162,13 @@ class CarryController:
             reference posture in free space, the posture at the obstacle's
             arrival while one is near; ``"grasp"`` the posture at the first
             tick; ``"model"`` the robot description's reference posture.
+        posture_release: s; in ``"track"`` mode, when the obstacle has gone
+            (β back to 1) the held reference is released towards the measured
+            posture with this time constant (first order, per tick) instead of
+            snapping to it; once it is within 1 mrad of the measured posture it
+            tracks it again.  The snap ended the recovery's null-space motion
+            (~0.2 rad/s) within one tick, a 3-4 N squeeze transient at the
+            obstacle's departure; 0 is the snap.
     """
 
     def __init__(self, robot: RobotInterface, stack: Stack, stage: StagePrimitive, *,
@@ -167,7 +177,7 @@ class CarryController:
                  start_time: float = 1.0, integrate: str = "command",
                  resync: float = 0.1, grasp_ramp: float = 0.5, grasp_gain: float = 0.5,
                  posture_reference: str = "track", sag_gain: float = 5.0,
-                 grasp_release: float = 0.5) -> None:
+                 grasp_release: float = 0.5, posture_release: float = 0.5) -> None:
         if not grasp_release >= 0:
             raise ValueError(f"grasp_release must be >= 0 s, got {grasp_release}")
         self.grasp_release = float(grasp_release)
@@ -178,7 +188,11 @@ class CarryController:
             raise ValueError("posture_reference must be 'hold', 'track', 'grasp' or 'model', "
                              f"got {posture_reference!r}")
         self._free = True
+        self._releasing = False
         self.posture_reference = posture_reference
+        if not posture_release >= 0:
+            raise ValueError(f"posture_release must be >= 0 s, got {posture_release}")
+        self.posture_release = float(posture_release)
         if not grasp_ramp >= 0:
             raise ValueError(f"grasp_ramp must be >= 0 s, got {grasp_ramp}")
         if not 0 < grasp_gain <= 1:
@@ -212,6 +226,23 @@ class CarryController:
         self.log = ControlLog()
         self._rotation: np.ndarray | None = None
         self._hold = stage.step(0.0)   # the stage's start sample, held until the cue
+
+    def _release_reference(self, q: np.ndarray) -> None:
+        """Move the posture tasks' references towards ``q`` by ``dt / posture_release``
+        (first order); back to tracking ``q`` once within 1 mrad of it."""
+        a = min(1.0, self.dt / self.posture_release)
+        far = 0.0
+        for lv in self.stack.levels:
+            for wt in lv:
+                task = wt.task
+                if isinstance(task, PostureTask):
+                    qi = q[task.index]
+                    ref = task.reference + a * (qi - task.reference)
+                    task.reference = ref
+                    far = max(far, float(np.max(np.abs(ref - qi))) if ref.size else 0.0)
+        if far < 1e-3:
+            self._releasing = False
+            self.stack.set_posture_reference(q)
 
     def _sample(self, t: float, scale: float = 1.0):
         if t < self.start_time:
@@ -290,10 +321,16 @@ class CarryController:
             if scale <= 0.0 or (adm is not None and adm.status is ForceStatus.STALE):
                 cmd_q, cmd_dq, ok = self._q_c.copy(), np.zeros_like(q), True   # hold still
                 beta = stack.last_beta
+                for lim in stack.limits:      # (the acceleration limit's previous command)
+                    lim.command_sent(cmd_dq)
             else:
                 free = stack.last_beta >= 1.0       # no obstacle within L_max last tick
                 mode = self.posture_reference
-                if mode == "track" and free or mode == "grasp" and k == 0 or \
+                if mode == "track" and free and not self._free and self.posture_release > 0:
+                    self._releasing = True           # the obstacle has gone: release
+                if mode == "track" and free and self._releasing:
+                    self._release_reference(q)
+                elif mode == "track" and free or mode == "grasp" and k == 0 or \
                         mode == "hold" and not free and self._free:
                     stack.set_posture_reference(q)     # (A23): where recovery returns to
                 elif mode == "hold" and free and not self._free:

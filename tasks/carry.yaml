@@ -1,0 +1,52 @@
+# The carry's stack: the paper's (tasks/avoid.yaml, A16-A30) for the cooperative
+# transport, with the carry's repulsion and a joint acceleration limit
+# (docs/transport.md, "The avoidance").
+#   level 1: EE pose tracking (A17-A18)
+#   level 2: repulsion (A19-A21), weight 1 - beta, and S1/E1/W1 posture
+#            recovery (A22-A23), weight beta (A28-A29)
+#   hard:    joint position limits on q + q' dt, joint velocity limits, joint
+#            acceleration limits |q'_k - q'_{k-1}| <= a_max dt
+robot: ../robots/baxter.yaml
+dt: 0.01                 # s, Baxter's 100 Hz
+levels:
+  - name: ee
+    tasks:
+      - type: pose
+        gain: 5.0        # K_e (1/s)
+  - name: avoid_and_recover
+    tasks:
+      - type: repulsion
+        weight: 1 - beta
+        L_min: 0.10      # m
+        L_max: 0.50      # m: starts 20 cm earlier than the paper's 0.30, so that the
+                         # arm is already moving when the forearm (closing at up to
+                         # 0.7 m/s) is near; the forearm at rest lies ~0.52 m away
+        v_max: 0.5       # m/s: the speed at L_min
+        mode: auto
+        rank_threshold: 1.0e-3   # m/rad
+        per: link
+      - type: posture
+        weight: beta
+        joints: [right_s1, right_e1, right_w1]
+        gain: 1.0        # K_r (1/s)
+constraints:
+  - type: joint_position
+  - type: joint_velocity
+  - type: joint_acceleration
+    # rad/s^2.  Baxter publishes no acceleration limits.  What its actuators
+    # could do: (URDF effort limit - gravity) / joint inertia (pinocchio's CRBA
+    # at the grasp posture) is 14-63 rad/s^2 for s0-e1, > 130 rad/s^2 for the
+    # wrist.  What its position servos follow is less: without acceleration
+    # feed-forward a joint trails by ~M q''/Kp (s0: ~6 mrad per rad/s^2,
+    # Kp 200 N m/rad, wbc/world/servo.py).  Measured in the obstacle carry
+    # (docs/transport.md): 6/12 rad/s^2 removed the squeeze jolt, 4/8 also
+    # keeps the EE within 5 mm with perception; below (s0 at 2-2.5) the
+    # avoidance is too slow to keep 10 cm.  For scale, Rethink's MoveIt
+    # configuration (baxter_moveit_config/config/joint_limits.yaml) plans
+    # trajectories with 0.5-1 rad/s^2.
+    a_max: {right_s0: 4.0, right_s1: 4.0, right_e0: 4.0, right_e1: 4.0,
+            right_w0: 8.0, right_w1: 8.0, right_w2: 8.0}
+    braking: true      # stop before the position limits at a_max
+solver:
+  backend: proxsuite
+  regularization: 1.0e-10
