@@ -201,7 +201,8 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                    help="seconds of simulated time for the carry (default: the scenario's)")
     p.add_argument("--stack", default=None, metavar="FILE",
-                   help="task stack YAML (the main job runs tasks/avoid.yaml, the paper's)")
+                   help="task stack YAML: tasks/carry.yaml (default: the paper's with the carry's "
+                        "repulsion and a joint acceleration limit) or tasks/avoid.yaml")
     _view_args(p)
 
 
