@@ -192,3 +192,64 @@ def test_new_bounds_are_checked():
         AdmittanceController(rate_stiffness=0.0)
     with pytest.raises(ValueError, match="contact_fraction"):
         AdmittanceController(contact_fraction=1.0)
+
+
+def _follow(gains: AdmittanceGains, v: float, k: float = 500.0, T: float = 6.0,
+            dt: float = 0.01) -> np.ndarray:
+    """A partner who gives way at ``v`` (m/s): F_r = k (x0 + Δx - v t), sampled at
+    50 Hz; returns the force error F_r - F_d of each sample."""
+    c = AdmittanceController(gains, max_offset=1.0)
+    x0 = F_D[2] / k
+    errs, seq = [], 0
+    for i in range(int(round(T / dt))):
+        t = i * dt
+        if i % 2 == 0:
+            F_r = k * (x0 + c.offset[2] - v * t)
+            c.observe(t, seq, [0.0, 0.0, F_r])
+            errs.append(F_r - F_D[2])
+            seq += 1
+        c.step(t, dt, F_D)
+    return np.array(errs)
+
+
+def test_integral_action_removes_the_standing_error_of_following_a_yielding_partner():
+    """(A14) alone follows a partner giving way at v with the error K_v v / K_f
+    (K_p = 0); K_i's integral drives it to zero."""
+    v, Kv, Kf = 0.03, 20.0, 0.6
+    plain = AdmittanceGains(K_p=[0, 0, 0.0], K_v=[0, 0, Kv], K_f=[0, 0, Kf])
+    with_i = AdmittanceGains(K_p=[0, 0, 0.0], K_v=[0, 0, Kv], K_f=[0, 0, Kf], K_i=[0, 0, 3.0])
+    e_plain, e_int = _follow(plain, v), _follow(with_i, v)
+    assert e_plain[-50:].mean() == pytest.approx(-Kv * v / Kf, rel=0.05)   # -1 N: too little
+    assert np.abs(e_int[-50:]).max() < 0.05 * abs(e_plain[-50:].mean())
+    assert np.abs(e_int).max() <= np.abs(e_plain).max() + 1e-9      # no overshoot beyond it
+
+
+def test_the_integral_accumulates_only_when_asked_and_stops_at_the_offset_bound():
+    g = AdmittanceGains(K_i=[0, 0, 3.0])
+    off = AdmittanceController(g)
+    ref = AdmittanceController(AdmittanceGains())
+    for c, integrate in ((off, False), (ref, True)):
+        c.observe(0.0, 0, [0.0, 0.0, 10.0])
+        for i in range(50):
+            c._t_sample = 0.01 * i
+            c.step(0.01 * i, 0.01, F_D, integrate=integrate)
+    assert np.all(off.integral == 0.0)
+    np.testing.assert_array_equal(off.offset, ref.offset)      # then it is (A14) exactly
+    c = AdmittanceController(g, max_offset=0.005)
+    c.observe(0.0, 0, [0.0, 0.0, 10.0])                        # 10 N too little: closes in
+    held = None
+    for i in range(300):
+        c._t_sample = 0.01 * i
+        c.step(0.01 * i, 0.01, F_D)
+        if c.saturated[2] and held is None:
+            held = c.integral.copy()
+    assert held is not None and c.offset[2] == pytest.approx(0.005)
+    np.testing.assert_array_equal(c.integral, held)            # no wind-up at the bound
+    assert abs(c.integral[2]) <= g.integral_limit
+
+
+def test_a_bad_integral_limit_is_refused():
+    with pytest.raises(ValueError, match="integral_limit"):
+        AdmittanceGains(integral_limit=0.0)
+    with pytest.raises(ValueError, match="K_i"):
+        AdmittanceGains(K_i=[0, 0, -1.0])

@@ -90,15 +90,30 @@ class AdmittanceGains:
       below 15 rings on stiff partners;
     * ``K_p = 1`` 1/s² lets the offset drift home slowly, at a steady force
       error of ``K_p / (K_p + K_f k)`` < 2 % of the error it corrects.
+
+    ``K_i`` (m/(N s³), beyond the paper; default 0, the paper's law) adds
+    integral action on the force error: ``- K_i ∫(F_r - F_d) dt`` in the offset
+    acceleration, the integral bounded by ``integral_limit`` (N s) and frozen
+    while the offset or its rate is at its bound (no wind-up).  With (A14)
+    alone, following a partner who gives way at ``v`` (m/s) costs a standing
+    error of ``K_v v / K_f`` (0.7-1.3 N at the 20-40 mm/s of the lift-off); the
+    integral removes it.  The carry turns it on from the lift cue
+    (``CARRY_FORCE_INTEGRAL`` in wbc/transport/experiments.py, docs/transport.md).
     """
 
     K_p: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     K_v: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 20.0]))
     K_f: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.6]))
+    K_i: np.ndarray = field(default_factory=lambda: np.zeros(3))
     active: np.ndarray = field(default_factory=lambda: np.array([False, False, True]))
+    #: bound on the force-error integral (N s), per axis
+    integral_limit: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("K_p", "K_v", "K_f"):
+        if not (math.isfinite(self.integral_limit) and self.integral_limit > 0):
+            raise ValueError(f"integral_limit must be finite and > 0 N s, got "
+                             f"{self.integral_limit}")
+        for name in ("K_p", "K_v", "K_f", "K_i"):
             v = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (3,)).copy()
             if not np.all(np.isfinite(v)) or np.any(v < 0):
                 raise ValueError(f"admittance gain {name} must be finite and >= 0, got {v}")
@@ -142,6 +157,7 @@ class AdmittanceController:
         """Zero the offset, its velocity and the filter."""
         self.offset = np.zeros(3)          # Δx in the force frame (m)
         self.velocity = np.zeros(3)        # the velocity state of (A14) (m/s)
+        self.integral = np.zeros(3)        # ∫(F_r - F_d) dt (N s), with K_i
         self.rate = np.zeros(3)            # Δx' actually applied: state + feed-forward, bounded
         self._F_d_prev: np.ndarray | None = None
         self.force = None                  # filtered F_r (N), force frame
@@ -170,12 +186,15 @@ class AdmittanceController:
         self._t_sample = t_sample
         return True
 
-    def step(self, t: float, dt: float, F_d: np.ndarray, gain_scale: float = 1.0) -> np.ndarray:
+    def step(self, t: float, dt: float, F_d: np.ndarray, gain_scale: float = 1.0,
+             integrate: bool = True) -> np.ndarray:
         """Advance the offset by ``dt`` (s) at time ``t`` towards the expected force
         ``F_d`` (N, force frame).  Returns ``Δx`` in the force frame (m); its rate
         is :attr:`rate` (m/s), to be fed forward to the motion task.
         ``gain_scale`` multiplies ``K_f`` for this step (a heavier virtual mass
-        against a stiffer environment, e.g. while the box rests on its support)."""
+        against a stiffer environment, e.g. while the box rests on its support);
+        ``integrate``: accumulate the force-error integral of ``K_i`` this step
+        (the integral so far acts either way)."""
         F_d = np.asarray(F_d, dtype=float)
         F_d_prev, self._F_d_prev = self._F_d_prev, F_d.copy()
         if self.force is None:
@@ -192,7 +211,12 @@ class AdmittanceController:
         g = self.gains
         on = g.active
         err = self.force - F_d                                    # F_r - F_d
-        acc = -g.K_p * self.offset - g.K_v * self.velocity - gain_scale * g.K_f * err
+        before = self.integral.copy()
+        if integrate:
+            self.integral[on] = np.clip(self.integral[on] + err[on] * dt,
+                                        -g.integral_limit, g.integral_limit)
+        acc = (-g.K_p * self.offset - g.K_v * self.velocity - gain_scale * g.K_f * err
+               - g.K_i * self.integral)
         acc[~on] = 0.0
         # semi-implicit Euler: velocity first, then position
         self.velocity += acc * dt
@@ -206,6 +230,7 @@ class AdmittanceController:
         if fast.any():                                            # rate bound, no wind-up
             rate = np.clip(rate, -vlim, vlim)
             self.velocity = np.clip(self.velocity, -vlim, vlim)
+            self.integral[fast] = before[fast]
         new = self.offset + rate * dt
         lim = self.max_offset
         over = np.abs(new) > lim
@@ -215,6 +240,7 @@ class AdmittanceController:
             new = np.clip(new, -lim, lim)
             self.velocity[over] = 0.0
             rate[over] = 0.0
+            self.integral[over] = before[over]
         self.offset = new
         self.rate = rate
         return self.offset.copy()

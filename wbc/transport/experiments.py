@@ -41,6 +41,13 @@ CARRY_STACK = ROOT / "tasks" / "carry.yaml"
 #: 4), at 10 1/s by 3.6-4.6 mm, and force-control's worst error fell from 1.95 to
 #: 1.52 N (docs/transport.md)
 CARRY_SAG_GAIN = 10.0
+#: the carry admittance's integral gain on the force error (``AdmittanceGains.K_i``,
+#: m/(N s^3)), from the lift cue on: as the box slides off its stand the admittance
+#: follows the partner's give at 20-40 mm/s, which (A14) alone pays for with a
+#: standing error of K_v v / K_f = 0.7-1.3 N; partners 1-4: 1.5 removed a third of
+#: generalize's worst lift-off error, 3 brought force-control to <= 1.33 N and
+#: generalize to <= 1.67 N, 5 no better (docs/transport.md)
+CARRY_FORCE_INTEGRAL = 3.0
 
 
 @dataclass
@@ -96,7 +103,7 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
     ``hook(controller, world)`` is called before the carry starts (e.g. to
     attach a live view); ``stack``: the task stack YAML (default
     :data:`CARRY_STACK`, ``tasks/carry.yaml``)."""
-    from wbc.control.admittance import AdmittanceController
+    from wbc.control.admittance import AdmittanceController, AdmittanceGains
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
     from wbc.transport.sources import TruthObstacles
@@ -133,7 +140,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
             source = TruthObstacles(world.truth, max(0.5, stack.repulsion.L_max + 0.1)
                                     if stack.repulsion is not None else 0.5)
     ctrl = CarryController(world.robot, stack, stage,
-                           admittance=AdmittanceController() if force_control else None,
+                           admittance=AdmittanceController(AdmittanceGains(
+                               K_i=[0.0, 0.0, CARRY_FORCE_INTEGRAL])) if force_control else None,
                            obstacles=source, start_time=s.carry.start_time,
                            sag_gain=CARRY_SAG_GAIN)
     if hook is not None:

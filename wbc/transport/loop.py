@@ -297,7 +297,8 @@ class CarryController:
                 gs = self.grasp_gain + (1.0 - self.grasp_gain) * (
                     _min_jerk((t - self.start_time) / self.grasp_release)
                     if self.grasp_release > 0 else float(t >= self.start_time))
-                off = adm.step(t, self.dt, np.array([0.0, 0.0, f_d]), gs)
+                off = adm.step(t, self.dt, np.array([0.0, 0.0, f_d]), gs,
+                               integrate=t >= self.start_time)   # no integral on the stand
                 offset_w = R @ off
                 offset_n = float(off[2])
                 offset_v = R @ adm.rate
