@@ -109,22 +109,28 @@ def _obstacles(robot, n_points: int) -> np.ndarray:
     return np.array(pts)
 
 
+def _paper_setup(engine: str, n_points: int):
+    """The paper's stack (tasks/avoid.yaml) on ``engine`` at the bench's start
+    posture: (stack, the EE's start pose, the obstacle points)."""
+    from wbc.stack import load_stack
+
+    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+    stack.use_engine(engine)
+    robot = stack.robot
+    robot.update(peers.Q0.copy())
+    return stack, pin.SE3(robot.ee_pose()), _obstacles(robot, n_points)
+
+
 def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP,
                   engine: str = "native", points: bool = False) -> dict:
     """The paper's stack.  ``points``: the native tick straight from the obstacle
     points (``NativeEngine.solve_points``: the closest pairs computed inside and
     timed with the tick; ``distance_us`` is then 0)."""
-    from wbc.stack import load_stack
-
-    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
-    stack.use_engine(engine)
+    stack, T0, obstacles = _paper_setup(engine, n_points)
     native = stack._native
     robot = stack.robot
     dt = stack.dt
     q = peers.Q0.copy()
-    robot.update(q)
-    T0 = pin.SE3(robot.ee_pose())
-    obstacles = _obstacles(robot, n_points)
     L_max = stack.repulsion.L_max
     times, dist_times, n_active = [], [], []
     pc = time.perf_counter_ns
@@ -162,14 +168,9 @@ def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP,
 def breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict[str, float]:
     """Where a paper-stack tick goes: the median µs of each step of ``Stack.solve``
     (kinematics, β, limits, the task rows of each level, the QP levels)."""
-    from wbc.stack import load_stack
-
-    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+    stack, T0, obstacles = _paper_setup("python", n_points)
     robot = stack.robot
     q = peers.Q0.copy()
-    robot.update(q)
-    T0 = pin.SE3(robot.ee_pose())
-    obstacles = _obstacles(robot, n_points)
     ctx = stack._ctx
     pc = time.perf_counter_ns
     acc: dict[str, list[int]] = {k: [] for k in ("kinematics", "beta", "limits", "task rows",
@@ -209,17 +210,11 @@ def native_breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict
     (``pose.set_target``; the call, its arguments and the engine reading the
     task objects) and, inside the C++ call, kinematics, β + limits, task rows
     and the levels' solve (the engine's own clock)."""
-    from wbc.stack import load_stack
-
-    stack = load_stack(ROOT / "tasks" / "avoid.yaml")
-    stack.use_engine("native")
+    stack, T0, obstacles = _paper_setup("native", n_points)
     native = stack._native
     eng = native._eng
     robot = stack.robot
     q = peers.Q0.copy()
-    robot.update(q)
-    T0 = pin.SE3(robot.ee_pose())
-    obstacles = _obstacles(robot, n_points)
     pc = time.perf_counter_ns
     names = ("pose.set_target", "call, arguments + task sync", "kinematics",
              "beta + limits", "task rows", "QP levels")
