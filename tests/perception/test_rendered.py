@@ -61,14 +61,20 @@ def test_default_scene_box_partner_and_stand_give_no_obstacle(perc):
     w.close()
 
 
+def _ball_scene(center, radius):
+    """The default scene with one still ball (world, m): (world, first frame, q)."""
+    obst = [{"name": "ball", "shape": "sphere", "size": [radius],
+             "path": [{"t": 0.0, "pos": list(map(float, center))}]}]
+    w = world(obstacles=obst)
+    f, q = first_frame(w)
+    return w, f, q
+
+
 def test_sphere_near_the_elbow_within_15_mm_of_ground_truth(perc):
     q0 = np.array([BASE["robot"]["q0"][n] for n in perc.robot.joint_names])
     for gap in (0.07, 0.14):
         c, rad = elbow_ball(perc, q0, gap)
-        obst = [{"name": "ball", "shape": "sphere", "size": [rad],
-                 "path": [{"t": 0.0, "pos": c.tolist()}]}]
-        w = world(obstacles=obst)
-        f, q = first_frame(w)
+        w, f, q = _ball_scene(c, rad)
         res = perc.update(f, q)
         truth = w.truth.min_obstacle_distance(1.0)
         assert len(res.clusters) == 1
@@ -106,10 +112,7 @@ def test_ball_between_camera_and_elbow_within_15_mm_of_ground_truth(perc):
     vis = _visible_only(perc)
     for gap, rad in ((0.06, 0.05), (0.10, 0.04), (0.10, 0.06)):
         c = _between(perc, q0, gap, rad)
-        obst = [{"name": "ball", "shape": "sphere", "size": [rad],
-                 "path": [{"t": 0.0, "pos": c.tolist()}]}]
-        w = world(obstacles=obst)
-        f, q = first_frame(w)
+        w, f, q = _ball_scene(c, rad)
         res = perc.update(f, q)
         truth = w.truth.min_obstacle_distance(1.0)
         assert len(res.clusters) == 1 and res.shapes[0].kind == "sphere"
