@@ -42,6 +42,7 @@ from wbc.limits import (
     JointVelocityLimit,
     Limit,
 )
+from wbc.limits.base import back_at_limit_speed
 from wbc.qp import Constraints, HierarchicalSolver, Level, paper_closed_form
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel, load_robot
@@ -193,16 +194,10 @@ class Stack:
         if lb is None:
             lb, ub = self._ninf, self._inf
         warnings = [w for lim in self.limits for w in getattr(lim, "warnings", ())]
-        bad = lb > ub
-        if bad.any():   # (a comparison and a reduction: ~1 µs a tick)
-            for i in np.flatnonzero(bad):
-                warnings.append(f"joint {self.robot.joint_names[i]} is beyond its position "
-                                f"limit by more than v_max*dt: returning at the limit speed")
-            # above q_max the box is [-v_max, (q_max - q)/dt < -v_max]: take -v_max;
-            # below q_min it is [(q_min - q)/dt > v_max, v_max]: take v_max
-            back_down = bad & (ub < 0)
-            ub = np.where(back_down, lb, ub)
-            lb = np.where(bad & ~back_down, ub, lb)
+        lb, ub, bad = back_at_limit_speed(lb, ub)   # (~1 µs a tick)
+        for i in np.flatnonzero(bad):
+            warnings.append(f"joint {self.robot.joint_names[i]} is beyond its position "
+                            f"limit by more than v_max*dt: returning at the limit speed")
         if Cs:
             return Constraints(lb, ub, np.vstack(Cs), np.concatenate(ls), np.concatenate(us),
                                checked=True), warnings

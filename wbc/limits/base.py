@@ -8,6 +8,22 @@ from wbc.robot.model import RobotModel
 from wbc.tasks.base import TickContext
 
 
+def back_at_limit_speed(lb: np.ndarray, ub: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where a position box and the velocity box do not meet (``lb > ub``: a joint
+    already beyond its position limit by more than ``v_max dt``), the joint is
+    sent back at the limiting speed: above ``q_max`` the box is ``[-v_max,
+    (q_max - q)/dt < -v_max]``, take ``-v_max``; below ``q_min`` it is
+    ``[(q_min - q)/dt > v_max, v_max]``, take ``v_max`` (rad/s).  Returns the
+    box and where it was empty."""
+    bad = lb > ub
+    if bad.any():
+        back_down = bad & (ub < 0)
+        ub = np.where(back_down, lb, ub)
+        lb = np.where(bad & ~back_down, ub, lb)
+    return lb, ub, bad
+
+
 class Limit:
     """A hard constraint.  Override :meth:`box` and/or :meth:`rows`."""
 

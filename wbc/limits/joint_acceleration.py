@@ -47,7 +47,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from wbc.limits.base import Limit
+from wbc.limits.base import Limit, back_at_limit_speed
 from wbc.robot.model import RobotModel
 from wbc.tasks.base import TickContext
 
@@ -147,11 +147,7 @@ class JointAccelerationLimit(Limit):
             q = robot.q if ctx.q_ref is None else ctx.q_ref
             lb = np.maximum((self._q_min - q) / ctx.dt, -self._v_max)
             ub = np.minimum((self._q_max - q) / ctx.dt, self._v_max)
-        bad = lb > ub
-        if bad.any():   # as Stack.constraints: back at the limiting speed
-            back_down = bad & (ub < 0)
-            ub = np.where(back_down, lb, ub)
-            lb = np.where(bad & ~back_down, ub, lb)
+        lb, ub, _ = back_at_limit_speed(lb, ub)   # the stack's rule (Stack.constraints)
         return lb, ub
 
     def box(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
