@@ -402,8 +402,9 @@ class Partner:
         world), reached half-way: ``path_curvature`` x the path's length, in
         the horizontal plane, across the path's horizontal direction (hand
         paths of lateral arm movements bow in the horizontal plane, towards or
-        away from the body; Flash 1987; Uno, Kawato & Suzuki 1989), away from
-        the body (along u, off the box) for ``path_bow`` > 0."""
+        away from the body; Flash 1987; Uno, Kawato & Suzuki 1989), towards
+        the body (along u, which points from the robot to the partner: off the
+        box) for ``path_bow`` > 0."""
         if person.path_curvature <= 0 or path.length <= 0:
             return np.zeros(3)
         u = np.asarray(frame.R[:, 0], float)
