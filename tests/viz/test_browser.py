@@ -8,6 +8,8 @@ has none.  Skipped when chromium is not installed (tools/browser-deps.sh).
 
 from __future__ import annotations
 
+import pytest
+
 from tests.viz.conftest import make_carry
 from wbc.viz.browser import pixel_stats, screenshot
 from wbc.viz.feed import Watch
@@ -64,3 +66,45 @@ def test_a_blank_page_has_no_robot(chromium, tmp_path):
     blank.write_text("<!DOCTYPE html><html><body style='background:#eef'></body></html>")
     stats = pixel_stats(screenshot(blank.as_uri(), tmp_path / "blank.png", budget_ms=500))
     assert stats.robot == 0 and stats.yellow == 0
+
+
+def _fake_browser(tmp_path, hangs: int):
+    """A stand-in for chromium: its first ``hangs`` launches start a child and
+    sleep (a virtual-time budget that never runs out); the next writes the shot."""
+    count = tmp_path / "launches"
+    exe = tmp_path / "fake-chromium"
+    exe.write_text(f"""#!/bin/sh
+n=$(cat {count} 2>/dev/null || echo 0); n=$((n + 1)); echo $n > {count}
+if [ $n -le {hangs} ]; then sleep 300 & echo $! >> {tmp_path / 'children'}; sleep 300; fi
+for a in "$@"; do case $a in --screenshot=*) cp {tmp_path / 'shot.png'} "${{a#--screenshot=}}";; esac; done
+""")
+    exe.chmod(0o755)
+    from PIL import Image
+
+    Image.new("RGB", (8, 8), (140, 20, 20)).save(tmp_path / "shot.png")
+    return exe, count
+
+
+def test_a_launch_that_hangs_is_killed_and_tried_again(tmp_path, monkeypatch):
+    import os
+
+    exe, count = _fake_browser(tmp_path, hangs=1)
+    monkeypatch.setenv("WBC_CHROMIUM", str(exe))
+    out = screenshot("http://127.0.0.1:1/", tmp_path / "out.png", timeout=1.0, attempts=2)
+    assert out.is_file() and count.read_text().strip() == "2"
+    assert pixel_stats(out).robot == 64                        # the second launch's shot
+    child = int((tmp_path / "children").read_text().split()[0])
+    status = f"/proc/{child}/status"                           # its whole group was killed:
+    if os.path.exists(status):                                # gone, or a zombie not yet reaped
+        state = next(ln for ln in open(status) if ln.startswith("State:"))
+        assert "Z" in state, state
+
+
+def test_a_browser_that_always_hangs_is_a_clear_error(tmp_path, monkeypatch):
+    from wbc.viz.browser import BrowserError
+
+    exe, count = _fake_browser(tmp_path, hangs=9)
+    monkeypatch.setenv("WBC_CHROMIUM", str(exe))
+    with pytest.raises(BrowserError, match=r"within 0.5 s, 2 times"):
+        screenshot("http://127.0.0.1:1/", tmp_path / "out.png", timeout=0.5, attempts=2)
+    assert count.read_text().strip() == "2"

@@ -48,35 +48,70 @@ def find_chromium() -> str | None:
 
 
 def screenshot(url: str, out: str | Path, size: tuple[int, int] = (1024, 768),
-               budget_ms: int = 4000, timeout: float = 90.0, offline: bool = False) -> Path:
+               budget_ms: int = 4000, timeout: float = 30.0, attempts: int = 3,
+               offline: bool = False) -> Path:
     """Load ``url`` headless and save a PNG of the window to ``out``.
 
     ``budget_ms``: how long the page may run (virtual time: loading, the
     WebSocket's messages, rendering) before the shot.  ``offline``: send every
     request to a proxy that is not there, so a page that needs the network fails
-    (for the self-contained replays)."""
+    (for the self-contained replays).
+
+    A launch that has not written its shot within ``timeout`` s (wall clock) is
+    killed with its child processes and the browser is launched again, up to
+    ``attempts`` times.  Headless Chromium's virtual-time budget sometimes never
+    runs out on the live page (its WebSocket open): measured on this machine with
+    two simulations beside it, 2 of the first 6 launches on a fresh server hung
+    without writing the shot, after the page had received all its data; the
+    next launch on the same page took 3-6 s.  On a quiet machine a shot takes
+    2-3 s."""
     exe = find_chromium()
     if exe is None:
         raise BrowserError("chromium is not installed (run tools/browser-deps.sh as root)")
+    if attempts < 1 or not timeout > 0:
+        raise ValueError(f"need attempts >= 1 and timeout > 0 s, got {attempts}, {timeout}")
     out = Path(out).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.unlink(missing_ok=True)
-    with tempfile.TemporaryDirectory(prefix="wbc-chromium-") as profile:
-        cmd = [exe, *FLAGS, f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}",
-               f"--virtual-time-budget={int(budget_ms)}", f"--screenshot={out}"]
-        if offline:
-            cmd += ["--proxy-server=http://127.0.0.1:9", "--proxy-bypass-list=<-loopback>"]
-        cmd.append(url)
-        try:
-            res = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                                 timeout=timeout)
-        except subprocess.TimeoutExpired:
-            raise BrowserError(f"chromium took more than {timeout:g} s on {url}") from None
+    for _ in range(attempts):
+        out.unlink(missing_ok=True)
+        with tempfile.TemporaryDirectory(prefix="wbc-chromium-",
+                                         ignore_cleanup_errors=True) as profile:
+            cmd = [exe, *FLAGS, f"--user-data-dir={profile}",
+                   f"--window-size={size[0]},{size[1]}",
+                   f"--virtual-time-budget={int(budget_ms)}", f"--screenshot={out}"]
+            if offline:
+                cmd += ["--proxy-server=http://127.0.0.1:9", "--proxy-bypass-list=<-loopback>"]
+            cmd.append(url)
+            code, err = _run(cmd, timeout)
+        if code is not None:
+            break
+    else:
+        raise BrowserError(f"chromium did not finish a shot of {url} within {timeout:g} s, "
+                           f"{attempts} times")
     if not out.is_file():
-        tail = " | ".join((res.stderr or "").strip().splitlines()[-3:])
-        raise BrowserError(f"chromium wrote no screenshot of {url} (exit {res.returncode}): "
-                           f"{tail}")
+        tail = " | ".join(err.strip().splitlines()[-3:])
+        raise BrowserError(f"chromium wrote no screenshot of {url} (exit {code}): {tail}")
     return out
+
+
+def _run(cmd: list[str], timeout: float) -> tuple[int | None, str]:
+    """Run the browser in its own process group; ``(exit code, stderr)``, or
+    ``(None, stderr)`` if it was still running after ``timeout`` s (then the whole
+    group, the renderer and GPU processes too, is killed)."""
+    import signal
+
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+        return proc.returncode, err or ""
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        _, err = proc.communicate()
+        return None, err or ""
 
 
 @dataclass(frozen=True)
