@@ -76,7 +76,9 @@ def _fake_browser(tmp_path, hangs: int):
     exe.write_text(f"""#!/bin/sh
 n=$(cat {count} 2>/dev/null || echo 0); n=$((n + 1)); echo $n > {count}
 if [ $n -le {hangs} ]; then sleep 300 & echo $! >> {tmp_path / 'children'}; sleep 300; fi
-for a in "$@"; do case $a in --screenshot=*) cp {tmp_path / 'shot.png'} "${{a#--screenshot=}}";; esac; done
+for a in "$@"; do
+  case $a in --screenshot=*) cp {tmp_path / 'shot.png'} "${{a#--screenshot=}}";; esac
+done
 """)
     exe.chmod(0o755)
     from PIL import Image
