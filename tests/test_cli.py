@@ -127,3 +127,17 @@ def test_an_internal_error_is_one_line_that_says_to_use_debug(monkeypatch, capsy
     assert "RuntimeError: something broke; across two lines" in err and "--debug" in err
     with pytest.raises(RuntimeError):
         main(["report", "x", "--debug"])
+
+
+def test_the_partner_list_takes_seeds_and_ranges_and_names_a_bad_one(capsys):
+    from wbc.cli import _partner_list
+
+    assert _partner_list("1-4") == [1, 2, 3, 4]
+    assert _partner_list("1,3,7-9,3") == [1, 3, 7, 8, 9]
+    for bad in ("4-1", "1,,2", "a", "1-"):
+        with pytest.raises(SystemExit):
+            main(["experiment", "force-control", "--out", "x", "--partners", bad])
+        assert f"bad partner list {bad!r}" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["experiment", "force-control", "--out", "x", "--seed", "1", "--partners", "1-2"])
+    assert "not allowed with" in capsys.readouterr().err

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -268,6 +269,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 # -------------------------------------------------------------------- experiment
+def _partner_list(spec: str) -> list[int]:
+    """``1-16`` or ``1,3,7-9`` -> partner seeds (argparse reports a bad one)."""
+    seeds: list[int] = []
+    for part in spec.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+            raise argparse.ArgumentTypeError(
+                f"bad partner list {spec!r} at {part!r}: give seeds and ranges like 1-16 or "
+                "1,3,7-9")
+        a = int(m.group(1))
+        b = int(m.group(2)) if m.group(2) is not None else a
+        seeds += [s for s in range(a, b + 1) if s not in seeds]
+    return seeds
+
+
 def _experiment_args(p: argparse.ArgumentParser) -> None:
     from wbc.transport.experiments import EXPERIMENTS
 
@@ -275,8 +291,12 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
                    + ", ".join(EXPERIMENTS))
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (metrics.json, figures, the learned model)")
-    p.add_argument("--seed", type=int, default=None,
-                   help="one partner seed (default: the four partners of Fig. C1, seeds 1-4)")
+    who = p.add_mutually_exclusive_group()
+    who.add_argument("--seed", type=int, default=None,
+                     help="one partner seed (default: the four partners of Fig. C1, seeds 1-4)")
+    who.add_argument("--partners", type=_partner_list, default=None, metavar="LIST",
+                     help="partner seeds, e.g. 1-16 or 1,3,7-9: the worst and the median "
+                          "over them")
     p.add_argument("--scenario", default=None, metavar="FILE",
                    help="scenario YAML (default: scenarios/default.yaml)")
     p.add_argument("--perception", action="store_true",
@@ -308,11 +328,16 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
     with _seeing(args, args.name, args.scenario) as hook:
         res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
-                             progress=say, hook=hook)
-        w = res["worst"]
-        print(f"{args.name}: over partners {res['partners']}")
+                             progress=say, hook=hook, partners=args.partners)
+        w, med = res["worst"], res["median"]
+        several = len(res["partners"]) > 1
+        print(f"{args.name}: over partners {res['partners']}"
+              + ("   (worst, median)" if several else ""))
         for k, v in w.items():
-            print(f"  {k:28s} {v:.4g}" if isinstance(v, float) else f"  {k:28s} {v}")
+            line = f"  {k:28s} {v:.4g}" if isinstance(v, float) else f"  {k:28s} {v}"
+            if several and isinstance(v, (int, float)) and not isinstance(v, bool):
+                line = f"{line:44s} {med[k]:.4g}"
+            print(line)
         print(f"  metrics: {Path(args.out) / 'metrics.json'}")
         for f in res["figures"]:
             print(f"  figure:  {f}")

@@ -187,3 +187,30 @@ def test_obstacle_partner_2_meets_the_targets(tmp_path):
     assert p["ee_dev_max_m"] <= 0.005
     assert p["qp_failures"] == 0 and p["joint_limit_violations"] == 0
     assert not p["dropped"] and not p["crushed"]
+
+
+def test_the_median_over_partners_and_the_share_of_events():
+    from wbc.transport.experiments import _median
+
+    per = {f"p{i}": {"force_err_max_N": e, "dropped": d, "partner_slip_reflexes": r,
+                     "lift_off_s": lo}
+           for i, (e, d, r, lo) in enumerate([(1.0, False, 0, 1.8), (5.0, True, 2, math.nan),
+                                               (2.0, False, 1, 1.9)])}
+    m = _median(per)
+    assert m == {"force_err_max_N": 2.0, "dropped": pytest.approx(1 / 3),
+                 "partner_slip_reflexes": 1.0, "lift_off_s": pytest.approx(1.85)}
+    assert _worst(per)["partner_slip_reflexes"] == 2
+
+
+def test_the_partner_reflexes_are_counted_from_the_world():
+    r = _run()
+    assert metrics(r)["partner_slip_reflexes"] == 0
+    r.felt_slips = (1.7, 2.4)
+    assert metrics(r)["partner_slip_reflexes"] == 2
+
+
+def test_one_seed_or_a_partner_list_not_both(tmp_path):
+    from wbc.errors import WbcError
+
+    with pytest.raises(WbcError, match="not both"):
+        run_experiment("force-control", tmp_path, seed=1, partners=[1, 2])

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,6 +65,8 @@ class CarryRun:
     grasp_ramp: float = 0.5
     #: the scripted interference: (start, delta N, rise s, hold s) each
     interference: tuple[tuple[float, float, float, float], ...] = ()
+    #: when the partner felt the box slip under their palms (s): their slip reflexes
+    felt_slips: tuple[float, ...] = ()
 
 
 def _scenario(path: str | Path | None):
@@ -151,7 +153,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
                    s.carry.start_time + stage.duration + 0.5,
                    (model.limits.q_min, model.limits.q_max),
                    stack.repulsion.L_min if stack.repulsion else 0.1, ctrl.grasp_ramp,
-                   tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference))
+                   tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference),
+                   world.truth.felt_slips)
     world.close()
     return run
 
@@ -244,6 +247,7 @@ def metrics(run: CarryRun, interference: bool = False) -> dict:
         "crushed": "crush" in kinds,
         "collisions": kinds.count("collision"),
         "slips": kinds.count("slip"),
+        "partner_slip_reflexes": len(run.felt_slips),
         "joint_limit_violations": int(np.sum((L["q"] < lo - 1e-6) | (L["q"] > hi + 1e-6))),
         "qp_failures": int(np.sum(~L["ok"].astype(bool))),
         "contact_dropouts": int(np.sum(drop & in_carry)),
@@ -306,19 +310,40 @@ def _worst(per: dict[str, dict]) -> dict:
     return out
 
 
+def _median(per: dict[str, dict]) -> dict:
+    """The median over partners of every numeric metric (booleans: the share of
+    partners for which it is true)."""
+    out: dict = {}
+    for k, v0 in next(iter(per.values())).items():
+        vals = [p[k] for p in per.values()]
+        if isinstance(v0, bool):
+            out[k] = float(np.mean(vals))
+        else:
+            good = [float(v) for v in vals if not math.isnan(v)]
+            out[k] = float(np.median(good)) if good else float("nan")
+    return out
+
+
 def run_experiment(name: str, out: str | Path, seed: int | None = None,
                    scenario: str | Path | None = None, perception: bool = False,
                    progress: Callable[[str], None] | None = None,
-                   hook: Callable | None = None) -> dict:
+                   hook: Callable | None = None,
+                   partners: Sequence[int] | None = None) -> dict:
     """Run experiment ``name``; write ``out/metrics.json`` and figures; return the metrics.
 
-    ``hook(controller, world)``, if given, is called before every run of the
-    controller (the four demonstrations, then each partner's carry), e.g. to
-    attach a live view (``wbc.viz.feed.Watch.hook``)."""
+    The partners are ``seed`` alone, or ``partners``, or by default the four of
+    Fig. C1 (:data:`PARTNERS`).  ``metrics.json`` has each partner's metrics, the
+    ``worst`` over them and their ``median`` (how the numbers hold over more
+    partners than four: ``--partners 1-16``).  ``hook(controller, world)``, if
+    given, is called before every run of the controller (the four
+    demonstrations, then each partner's carry), e.g. to attach a live view
+    (``wbc.viz.feed.Watch.hook``)."""
     from wbc.errors import WbcError
 
     if name not in EXPERIMENTS:
         raise WbcError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
+    if seed is not None and partners is not None:
+        raise WbcError("give one partner seed or a list of partners, not both")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda msg: None)
@@ -333,7 +358,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
         sc = sc.model_copy(deep=True)
         sc.partner.interference = [Interference(start=4.2, delta=8.0, rise=0.4, hold=1.0),
                                    Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
-    seeds = (seed,) if seed is not None else PARTNERS
+    seeds = (seed,) if seed is not None else tuple(partners) if partners else PARTNERS
     kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
               perception=perception, hook=hook)
     if name == "generalize":
@@ -346,7 +371,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     per = {f"partner_{r.seed}": metrics(r, name == "interference") for r in runs}
     summary = _worst(per)
     result = {"experiment": name, "partners": list(seeds), "per_partner": per,
-              "worst": summary}
+              "worst": summary, "median": _median(per)}
     (out / "metrics.json").write_text(json.dumps(result, indent=2))
     from wbc.transport.figures import experiment_figures
 

@@ -442,6 +442,12 @@ class GroundTruth:
         """The partner's parameters."""
         return self._w.person
 
+    @property
+    def felt_slips(self) -> tuple[float, ...]:
+        """When the partner felt the box slip under their palms (s), each one a
+        slip reflex: they squeeze harder 60-90 ms later and keep it."""
+        return tuple(self._w.partner._slip_times)
+
     def squeeze(self) -> Squeeze:
         w = self._w
         w.forward()
