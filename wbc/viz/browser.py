@@ -110,7 +110,12 @@ def _run(cmd: list[str], timeout: float) -> tuple[int | None, str]:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        _, err = proc.communicate()
+        try:                     # a child that left the group may still hold the pipe
+            _, err = proc.communicate(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            err = ""
         return None, err or ""
 
 
