@@ -214,3 +214,25 @@ def test_one_seed_or_a_partner_list_not_both(tmp_path):
 
     with pytest.raises(WbcError, match="not both"):
         run_experiment("force-control", tmp_path, seed=1, partners=[1, 2])
+
+
+def test_the_force_figure_marks_the_lift_off_and_the_partner_reflexes(tmp_path):
+    from matplotlib.figure import Figure
+
+    import wbc.transport.figures as F
+
+    r = _run(events=((1.8, "lift"),))
+    r.felt_slips = (1.6,)
+    drawn: list[Figure] = []
+    save = F._save
+    F._save = lambda plt, fig, path: (drawn.append(fig), save(plt, fig, path))[1]
+    try:
+        path = F.force_figure("generalize", [r], tmp_path, band=1.5)
+    finally:
+        F._save = save
+    assert path.is_file()
+    ax = drawn[0].axes[0]
+    labels = ax.get_legend_handles_labels()[1]
+    assert "lift-off (world)" in labels and "partner felt a slip (reflex)" in labels
+    tri = next(ln for ln in ax.get_lines() if ln.get_label() == "partner felt a slip (reflex)")
+    assert list(tri.get_xdata()) == [1.6]

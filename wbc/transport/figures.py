@@ -48,9 +48,21 @@ def force_figure(name: str, runs, out: Path, band: float) -> Path:
         if name == "obstacle":
             _shade_obstacle(ax, r)
         ax.axvline(r.t_cue, c="0.5", lw=0.8, ls=":")
+        lift = next((e.time for e in r.events if e.kind == "lift"), None)
+        if lift is not None:            # world truth: when the box left its support
+            ax.axvline(lift, c="tab:brown", lw=0.8, ls="--", label="lift-off (world)")
+        if r.felt_slips:                # world truth: the partner's slip reflexes
+            ts = np.asarray(r.felt_slips)
+            ax.plot(ts, np.interp(ts, t, L["f_d"]) + band, "v", c="tab:red", ms=6,
+                    label="partner felt a slip (reflex)")
         ax.set(ylabel="squeeze (N)", title=f"partner {r.seed}")
         ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=7, ncol=3, loc="lower right", framealpha=0.7)
+    seen: dict = {}                     # one legend for every panel's entries
+    for ax in axs[:, 0]:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    axs[0, 0].legend(list(seen.values()), list(seen), fontsize=7, ncol=3, loc="lower right",
+                     framealpha=0.7)
     axs[-1, 0].set_xlabel("time (s)")
     fig.suptitle({"position-only": "Position control only (cf. Fig. C1a)",
                   "force-control": "With the force controller (cf. Fig. C1b)",
