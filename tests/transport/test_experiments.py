@@ -209,11 +209,13 @@ def test_the_partner_reflexes_are_counted_from_the_world():
     assert metrics(r)["partner_slip_reflexes"] == 2
 
 
-def test_one_seed_or_a_partner_list_not_both(tmp_path):
+def test_one_seed_or_a_non_empty_partner_list_not_both(tmp_path):
     from wbc.errors import WbcError
 
     with pytest.raises(WbcError, match="not both"):
         run_experiment("force-control", tmp_path, seed=1, partners=[1, 2])
+    with pytest.raises(WbcError, match="empty list"):
+        run_experiment("force-control", tmp_path, partners=[])
 
 
 def test_the_force_figure_marks_the_lift_off_and_the_partner_reflexes(tmp_path):

@@ -344,6 +344,8 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
         raise WbcError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
     if seed is not None and partners is not None:
         raise WbcError("give one partner seed or a list of partners, not both")
+    if partners is not None and len(partners) == 0:
+        raise WbcError("partners is an empty list: give at least one partner seed")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda msg: None)
@@ -358,7 +360,8 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
         sc = sc.model_copy(deep=True)
         sc.partner.interference = [Interference(start=4.2, delta=8.0, rise=0.4, hold=1.0),
                                    Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
-    seeds = (seed,) if seed is not None else tuple(partners) if partners else PARTNERS
+    seeds = (seed,) if seed is not None else tuple(partners) if partners is not None \
+        else PARTNERS
     kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
               perception=perception, hook=hook)
     if name == "generalize":
