@@ -68,10 +68,10 @@ def test_samples_are_taken_at_50_hz_in_the_pad_frame(make_world):
 
 
 def test_bias_is_added_and_drawn_from_the_seed(make_world):
-    world = make_world(ft_sensor={"force_noise": 0.0, "torque_noise": 0.0,
+    # a point sample (no anti-aliasing window), to compare with the wrench at its step
+    world = make_world(ft_sensor={"force_noise": 0.0, "torque_noise": 0.0, "averaging": 0.0,
                                   "force_bias": [0.3, -0.2, 0.5], "torque_bias": [0, 0, 0.01]})
     world.robot.clock.sleep_until(0.1)
-    f, tau = world.truth.true_wrench()
     s = world.robot.wrench()
     world.forward()
     assert np.allclose(s.force - world.ft.true_wrench()[0], [0.3, -0.2, 0.5], atol=1e-9)
@@ -104,3 +104,45 @@ def test_a_sensor_dropout_leaves_the_last_sample_stale(make_world):
     assert robot.wrench() is before                  # stale: same sample, old timestamp
     robot.clock.sleep_until(0.55)
     assert robot.wrench().t == pytest.approx(0.54) and robot.wrench().seq == before.seq + 3
+
+
+def _every_step(world, until: float) -> tuple[np.ndarray, list]:
+    """Step the world one physics step at a time up to ``until`` (s): the true
+    wrench of every state (N, pad frame) and every new sample."""
+    dt, robot = world.dt, world.robot
+    truth, samples, last = [], [], None
+    for k in range(int(round(until / dt)) + 1):
+        world.step_until(k * dt)
+        world.forward()
+        truth.append(world.ft.true_wrench()[0].copy())
+        w = robot.wrench()
+        if w is not None and w.seq != last:
+            last = w.seq
+            samples.append((k, w))
+    return np.array(truth), samples
+
+
+@pytest.mark.parametrize("averaging, n", [(0.01, 5), (0.0, 1)])
+def test_each_sample_is_the_mean_over_its_anti_aliasing_window(make_world, averaging, n):
+    world = make_world(ft_sensor={"averaging": averaging, "force_noise": 0.0,
+                                  "force_bias": [0, 0, 0], "torque_bias": [0, 0, 0]})
+    truth, samples = _every_step(world, 0.6)       # the squeeze builds up: the wrench moves
+    assert [k for k, _ in samples] == list(range(0, len(truth), 10))   # 50 Hz at 2 ms
+    moved = 0
+    for k, w in samples[1:]:
+        expected = truth[k - n + 1:k + 1].mean(axis=0)
+        np.testing.assert_allclose(w.force, expected, atol=1e-9)
+        moved += np.abs(truth[k] - expected).max() > 1e-3
+    if n > 1:
+        assert moved > len(samples) // 2   # the window's mean is not the last step's value
+
+
+def test_an_averaging_window_longer_than_the_sample_period_is_an_error(default_dict):
+    from wbc.errors import ConfigError
+    from wbc.world.scenario import scenario_from_dict
+
+    data = dict(default_dict)
+    data["ft_sensor"] = {**data.get("ft_sensor", {}), "averaging": 0.05}
+    with pytest.raises(ConfigError) as e:
+        scenario_from_dict(data, source="test.yaml")
+    assert e.value.field == "ft_sensor" and "0.05" in str(e.value) and "0.02" in str(e.value)

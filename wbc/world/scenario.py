@@ -352,13 +352,18 @@ class CameraConfig(Strict):
 
 # ------------------------------------------------------------------------- F/T sensor
 class FTSensorConfig(Strict):
-    """The F/T sensor at the EE pad: ``rate`` (Hz); white noise standard
-    deviations ``force_noise`` (N) and ``torque_noise`` (N m); a constant bias,
-    given (``force_bias`` N, ``torque_bias`` N m) or drawn uniformly within
-    +-``bias_range`` from the scenario seed; ``dropouts``: intervals [s, s]
-    without new samples."""
+    """The F/T sensor at the EE pad: ``rate`` (Hz); ``averaging`` (s): each
+    sample is the mean of the wrench over the last ``averaging`` s before it,
+    every physics step counted (the anti-aliasing a strain-gauge F/T does when
+    it digitises far faster than it reports; default 0: the wrench at the
+    sampling step alone, docs/world.md section 7 says why); white noise standard
+    deviations ``force_noise`` (N) and ``torque_noise`` (N m) on each reported
+    sample; a constant bias, given (``force_bias`` N, ``torque_bias`` N m) or
+    drawn uniformly within +-``bias_range`` from the scenario seed;
+    ``dropouts``: intervals [s, s] without new samples."""
 
     rate: float = Field(50.0, gt=0.0, le=2000.0)
+    averaging: NonNeg = 0.0
     force_noise: NonNeg = 0.1
     torque_noise: NonNeg = 0.005
     force_bias: Vec3 | None = None
@@ -370,6 +375,13 @@ class FTSensorConfig(Strict):
     @classmethod
     def _iv(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
         return _intervals(v)
+
+    @model_validator(mode="after")
+    def _window(self) -> FTSensorConfig:
+        if self.averaging > 1.0 / self.rate:
+            raise ValueError(f"averaging = {self.averaging} s is longer than the sample "
+                             f"period 1/rate = {1.0 / self.rate:g} s")
+        return self
 
 
 # -------------------------------------------------------------------------- scenario

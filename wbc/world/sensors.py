@@ -20,6 +20,17 @@ admittance law regulates the squeeze along one axis.  Here:
   (given, or drawn from the scenario seed within +-0.5 N, +-0.02 N m: what a tare
   removes).  Samples every 1/``rate`` s (50 Hz); during ``dropouts`` no new
   sample arrives (the controller sees the last one go stale).
+- **Anti-aliasing** (``averaging`` s, default 0: off): each sample is the
+  mean of the wrench over the last ``averaging`` s (0.01: the 5 physics steps
+  up to the sampling step), as a strain-gauge F/T that digitises far faster
+  than it reports and low-passes before it decimates.  A point sample of
+  MuJoCo's contact force aliases its millisecond-scale jumps (the box's
+  contact with its stand switching between one and two points as it pivots on
+  an edge: +-1-1.5 N on the pad within a few ms) into the 50 Hz samples.  The
+  mean over ``n`` steps delays the sample by ``(n - 1) dt / 2``.  The world
+  feeds the window's steps with :meth:`FTSensor.accumulate`; noise is added
+  once, to the reported sample.  docs/world.md section 7 has what 10 ms does
+  to the carry and why it is not the default.
 """
 
 from __future__ import annotations
@@ -85,6 +96,9 @@ class FTSensor:
                             else rng.uniform(-bt, bt, 3))
         self.seq = -1
         self.latest: WrenchSample | None = None
+        self._sum_f = np.zeros(3)     # the anti-aliasing window's sums and count
+        self._sum_t = np.zeros(3)
+        self._n = 0
 
     def true_wrench(self) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free wrench of the environment on the pad (N, N m), sensor frame,
@@ -101,16 +115,35 @@ class FTSensor:
         t_env = -t_arm - np.cross(self.pad_com, g_local)
         return f_env, t_env
 
+    def accumulate(self) -> None:
+        """Add the data's current true wrench to the next sample's average (the
+        world calls it at each physics step of the window before a sample; the
+        sample itself adds the step it is taken at)."""
+        f, tau = self.true_wrench()
+        self._sum_f += f
+        self._sum_t += tau
+        self._n += 1
+
     def dropped(self, t: float) -> bool:
         return any(a <= t < b for a, b in self.cfg.dropouts)
 
     def sample(self, t: float) -> WrenchSample | None:
-        """Take a sample at time ``t`` (s) unless the sensor is in a dropout."""
+        """Take a sample at time ``t`` (s) unless the sensor is in a dropout: the
+        mean of the wrench accumulated since the last sample and the current
+        one, plus bias and noise."""
         if self.dropped(t):
+            self._discard()
             return None
-        f, tau = self.true_wrench()
+        self.accumulate()
+        f, tau = self._sum_f / self._n, self._sum_t / self._n
+        self._discard()
         f = f + self.force_bias + self.rng.normal(0.0, self.cfg.force_noise, 3)
         tau = tau + self.torque_bias + self.rng.normal(0.0, self.cfg.torque_noise, 3)
         self.seq += 1
         self.latest = WrenchSample(t=t, seq=self.seq, force=f, torque=tau, frame=self.frame)
         return self.latest
+
+    def _discard(self) -> None:
+        self._sum_f[:] = 0.0
+        self._sum_t[:] = 0.0
+        self._n = 0

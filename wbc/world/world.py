@@ -178,6 +178,8 @@ class World:
         self._next_actor = 0
         self._ft_n = 0
         self._next_ft = 0
+        #: physics steps averaged into each F/T sample (FTSensorConfig.averaging)
+        self._ft_window = max(1, int(round(sc.ft_sensor.averaging / self.dt)))
         self._cam_n = 0
         self._next_cam = 0
         self.record = record
@@ -260,7 +262,13 @@ class World:
                 self._next_cam = _steps_for(self._cam_n, self.scenario.camera.rate, self.dt)
             if k >= k_end:
                 break
+            # the F/T's anti-aliasing window: its steps one at a time, each state's
+            # wrench added after the step that computed it (mj_step's sensors are
+            # those of the state it starts from)
+            win_start = self._next_ft - self._ft_window + 1
+            in_window = win_start <= k < self._next_ft
             nxt = min(self._next_actor, self._next_ft, k_end)
+            nxt = k + 1 if in_window else (min(nxt, win_start) if win_start > k else nxt)
             if self.camera is not None:
                 nxt = min(nxt, self._next_cam)
             rel = self.servo.next_release()
@@ -269,6 +277,8 @@ class World:
             t0 = time.perf_counter()
             mujoco.mj_step(m, d, nxt - k)
             self.physics_time += time.perf_counter() - t0
+            if in_window:
+                self.ft.accumulate()
             self._k = nxt
 
     def advance(self, dt: float) -> None:
