@@ -268,7 +268,7 @@ class World:
             win_start = self._next_ft - self._ft_window + 1
             in_window = win_start <= k < self._next_ft
             nxt = min(self._next_actor, self._next_ft, k_end)
-            nxt = k + 1 if in_window else (min(nxt, win_start) if win_start > k else nxt)
+            nxt = k + 1 if in_window else min(nxt, win_start)   # (k < win_start here)
             if self.camera is not None:
                 nxt = min(nxt, self._next_cam)
             rel = self.servo.next_release()
