@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbc.world.partner import IDEAL, PARAMETERS, Person, _Tremor, min_jerk
+from wbc.world.partner import IDEAL, PARAMETERS, Person, _SlowDrift, _Tremor, min_jerk
 
 
 def test_a_person_is_a_seeded_draw_within_the_literature_ranges():
@@ -169,6 +169,37 @@ def test_holding_the_box_still_the_partner_feels_no_slip(make_world, tracker):
     tracker(world, [0.0, 0.0, 0.0], 100.0, 1.0).run(2.0)
     assert world.partner.slips_felt == 0
     assert world.partner.slip_speed < 0.002
+
+
+def test_the_postural_drift_is_slow_with_its_stationary_spread():
+    """The drift keeps the OU process's stationary std ``sigma`` (rescaled for the
+    lag) and moves at ``sigma / sqrt(tau * smoothing)`` (the variance of the
+    lagged process's rate, integrated over its spectrum), where the plain OU
+    process's rate is white: its increments over a step ``dt`` are ``sigma
+    sqrt(2 (1 - exp(-dt / tau)))``, ~``sigma sqrt(2 dt / tau)``."""
+    sigma, tau, smoothing, dt, n = 0.006, 2.0, 0.5, 0.01, 400
+    d = _SlowDrift(sigma, tau, smoothing, dt, np.random.default_rng(3), n)
+    for _ in range(int(5 * tau / dt)):              # reach the stationary spread
+        d.step()
+    x = np.array([d.step() for _ in range(int(4 * tau / dt))])      # (steps, n)
+    assert x.std() == pytest.approx(sigma, rel=0.05)
+    v = np.diff(x, axis=0) / dt
+    assert np.sqrt(np.mean(v ** 2)) == pytest.approx(sigma / np.sqrt(tau * smoothing), rel=0.05)
+    plain = _SlowDrift(sigma, tau, 0.0, dt, np.random.default_rng(3), n)   # no lag: OU
+    y = np.array([plain.step() for _ in range(int(2 * tau / dt))])
+    step = np.sqrt(np.mean(np.diff(y, axis=0) ** 2))
+    assert step == pytest.approx(sigma * np.sqrt(2.0 * (1.0 - np.exp(-dt / tau))), rel=0.05)
+    assert step / dt > 5.0 * np.sqrt(np.mean(v ** 2))   # the OU process is far rougher
+
+
+def test_the_hands_feel_no_slip_while_the_grip_builds_up(make_world, tracker):
+    """Partner 9's hands start on the box; with the plain OU drift their
+    equilibrium walked ~2 mm in 40 ms before the grip was firm, the hands slid
+    down the box at 17 mm/s and felt it as a slip at 0.08 s (a reflex before
+    the carry)."""
+    world = make_world(carry={"start_time": 100.0}, partner={"seed": 9})
+    tracker(world, [0.0, 0.0, 0.0], 100.0, 1.0).run(1.0)
+    assert world.partner.slips_felt == 0
 
 
 def test_the_hands_path_bows_across_the_carry_in_the_horizontal_plane(make_world):

@@ -276,6 +276,36 @@ class _OU:
         return self.x
 
 
+class _SlowDrift:
+    """Slow postural drift: an Ornstein-Uhlenbeck process (``sigma``, ``tau``)
+    through a first-order lag of time constant ``smoothing`` (s), rescaled by
+    ``sqrt((tau + smoothing) / tau)`` so that its stationary standard deviation
+    stays ``sigma``.
+
+    The OU process alone has a white-noise rate: its increments over a 2 ms
+    step are ``sigma sqrt(2 dt / tau)``, 0.2 mm for 6 mm and 3.5 s, at any step,
+    so the hands' equilibrium point jitters at every frequency.  At the grasp,
+    before the grip holds the hands to the box, partner 9's walked 1.9 mm in
+    40 ms, the hands slid down the box face at up to 17 mm/s and felt it as a
+    slip at 0.08 s: a slip reflex, i.e. a 20 % harder squeeze, before the
+    carry (docs/world.md section 6).  Postural drift is slow; through the lag
+    the drift moves at ``sigma / sqrt(tau * smoothing)`` RMS (1-7 mm/s over
+    the parameter ranges at 0.5 s).  It uses the same normal draws as the
+    plain process, so nothing else of the person changes; ``smoothing`` 0 is
+    the plain process."""
+
+    def __init__(self, sigma: float, tau: float, smoothing: float, dt: float,
+                 rng: np.random.Generator, dim: int = 1) -> None:
+        self._ou = _OU(sigma, tau, dt, rng, dim)
+        self.c = 1.0 - math.exp(-dt / smoothing) if smoothing > 0 else 1.0
+        self.scale = math.sqrt((tau + smoothing) / tau) if tau > 0 else 1.0
+        self.y = np.zeros(dim)
+
+    def step(self) -> np.ndarray:
+        self.y = self.y + self.c * (self._ou.step() - self.y)
+        return self.y * self.scale
+
+
 class _Tremor:
     """Narrow-band noise of unit RMS at ``f`` Hz (bandwidth ~1.5 Hz): a
     second-order resonator driven by white noise, sampled every ``dt``."""
@@ -376,7 +406,8 @@ class Partner:
         rng = np.random.default_rng([seed, 0xFA11])
         self.slip_threshold = box_mass * gravity / (2.0 * box_friction)
         self.nominal_force = (1.0 + person.grip_margin) * self.slip_threshold
-        self._drift = _OU(person.position_drift, person.position_drift_time, dt, rng, 3)
+        self._drift = _SlowDrift(person.position_drift, person.position_drift_time,
+                                 self.DRIFT_SMOOTHING, dt, rng, 3)
         self._fnoise = _OU(person.force_noise, 0.1, dt, rng, 1)
         self._tremor = _Tremor(person.tremor_frequency, dt, rng)
         n = max(1, int(round(person.reaction_delay / dt)))
@@ -445,6 +476,8 @@ class Partner:
     SLIP_REFRACTORY = 0.3     #: s between two slip responses
     SLIP_RISE = 0.1           #: s, rise time of the slip response
     MAX_SLIP_RESPONSES = 3
+    #: s, the lag that keeps the postural drift slow (:class:`_SlowDrift`)
+    DRIFT_SMOOTHING = 0.5
     PRESS_FORCE = 1.0         #: N of the palms on the box: below it nothing slides *on* them
 
     def palm_points(self) -> np.ndarray:
