@@ -55,6 +55,32 @@ def test_target_velocity_carries_the_offset_rate(carry_setup):
     np.testing.assert_allclose(seen[-1], R @ ctrl.admittance.rate, atol=1e-12)
 
 
+def test_the_sag_integral_is_harder_while_an_obstacle_moves_the_arm(carry_setup):
+    """The EE position error is fed back at ``sag_gain + avoid_sag_gain (1 - β)``,
+    β of the last tick (here held at 0.25: 2 + 8 * 0.75 = 8 1/s)."""
+    world, stack, stage = carry_setup()
+    ctrl = _controller(world, stack, stage, sag_gain=2.0, avoid_sag_gain=8.0)
+    seen = []
+    orig_target, orig_step = stack.pose.set_target, stack.step
+
+    def spy(pose, velocity=None):
+        seen.append(np.array(velocity[:3]))
+        return orig_target(pose, velocity)
+
+    def step(*a, **k):
+        out = orig_step(*a, **k)
+        stack.last_beta = 0.25
+        return out
+
+    stack.pose.set_target, stack.step = spy, step
+    L = ctrl.run(0.3).arrays()
+    R = ctrl._rotation
+    sag = seen[-1] - R @ ctrl.admittance.rate         # the stage holds its start: x_d' = 0
+    err = L["x_d"][-1] + L["offset"][-1] - L["ee"][-1]
+    assert np.linalg.norm(err) > 1e-5
+    np.testing.assert_allclose(sag, 8.0 * err, rtol=1e-9, atol=1e-12)
+
+
 def test_silent_force_sensor_holds_the_arm_then_stops(carry_setup):
     sc = clear_scenario()
     sc.ft_sensor.dropouts = [(0.6, 5.0)]
@@ -85,7 +111,8 @@ def test_bad_settings_are_clear_errors(carry_setup):
                      (dict(posture_reference="elsewhere"), "posture_reference"),
                      (dict(sag_gain=-1.0), "sag_gain"), (dict(integrate="both"), "integrate"),
                      (dict(grasp_release=-0.1), "grasp_release"),
-                     (dict(posture_release=-1.0), "posture_release")):
+                     (dict(posture_release=-1.0), "posture_release"),
+                     (dict(avoid_sag_gain=-1.0), "avoid_sag_gain")):
         with pytest.raises(ValueError, match=word):
             _controller(world, stack, stage, **kw)
 

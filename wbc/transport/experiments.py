@@ -41,6 +41,13 @@ CARRY_STACK = ROOT / "tasks" / "carry.yaml"
 #: 4), at 10 1/s by 3.6-4.6 mm, and force-control's worst error fell from 1.95 to
 #: 1.52 N (docs/transport.md)
 CARRY_SAG_GAIN = 10.0
+#: ... and how much it rises while an obstacle moves the arm
+#: (``CarryController.avoid_sag_gain``, 1/s, times 1 - β): the avoidance's
+#: null-space motion changes the servos' load; partner 2's EE trailed it by 4.7 /
+#: 5.1 mm (obstacle / obstacle --perception, with the F/T sensor's 10 ms window),
+#: at 10 by 3.8 / 4.0 mm.  Not in free space: 15 1/s on every tick put
+#: generalize's partner 1 at 1.63 / 1.87 N (teachings 0 / 1; docs/transport.md)
+CARRY_AVOID_SAG_GAIN = 10.0
 #: the carry admittance's integral gain on the force error (``AdmittanceGains.K_i``,
 #: m/(N s^3)), from the lift cue on: as the box slides off its stand the admittance
 #: follows the partner's give at 20-40 mm/s, which (A14) alone pays for with a
@@ -145,7 +152,7 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
                            admittance=AdmittanceController(AdmittanceGains(
                                K_i=[0.0, 0.0, CARRY_FORCE_INTEGRAL])) if force_control else None,
                            obstacles=source, start_time=s.carry.start_time,
-                           sag_gain=CARRY_SAG_GAIN)
+                           sag_gain=CARRY_SAG_GAIN, avoid_sag_gain=CARRY_AVOID_SAG_GAIN)
     if hook is not None:
         hook(ctrl, world)
     log = ctrl.run(s.duration).arrays()

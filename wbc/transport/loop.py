@@ -37,7 +37,11 @@ task's ``K_e`` (5 1/s, the stack's) plus ``sag_gain`` (5 1/s) on the EE
 position error, added to the target's feed-forward velocity: at 5 1/s alone
 the sag under the box's weight as it is lifted, and the change of sag as an
 avoidance moves the arm, left 6-10 mm of EE deviation for ~0.5 s; at 10 1/s
-it stays under 5 mm.
+it stays under 5 mm.  ``avoid_sag_gain`` raises it while an obstacle is near,
+by ``avoid_sag_gain (1 - β)``: as the avoidance's null-space motion slows
+after the closest approach the servos (e0 trailing its command by ~35 mrad,
+s0 by ~15 mrad) change the EE's sag across the carry, and a gain that high in
+free space would stiffen the lift-off instead (docs/transport.md).
 
 The EE orientation is held at the grasp orientation (the paper keeps it
 constant).  Before ``start_time`` the stage holds its start (the grasp); after
@@ -169,6 +173,11 @@ class CarryController:
             tracks it again.  The snap ended the recovery's null-space motion
             (~0.2 rad/s) within one tick, a 3-4 N squeeze transient at the
             obstacle's departure; 0 is the snap.
+        avoid_sag_gain: 1/s; the sag integral's gain rises to ``sag_gain +
+            avoid_sag_gain`` as β falls to 0 (``sag_gain + avoid_sag_gain (1 - β)``,
+            β of the last tick): the null-space motion of an avoidance changes
+            the load the servos give way to, which the EE trails (see the module
+            docstring); in free space (β = 1) nothing changes.
     """
 
     def __init__(self, robot: RobotInterface, stack: Stack, stage: StagePrimitive, *,
@@ -177,13 +186,17 @@ class CarryController:
                  start_time: float = 1.0, integrate: str = "command",
                  resync: float = 0.1, grasp_ramp: float = 0.5, grasp_gain: float = 0.5,
                  posture_reference: str = "track", sag_gain: float = 5.0,
-                 grasp_release: float = 0.5, posture_release: float = 0.5) -> None:
+                 grasp_release: float = 0.5, posture_release: float = 0.5,
+                 avoid_sag_gain: float = 0.0) -> None:
         if not grasp_release >= 0:
             raise ValueError(f"grasp_release must be >= 0 s, got {grasp_release}")
         self.grasp_release = float(grasp_release)
         if not sag_gain >= 0:
             raise ValueError(f"sag_gain must be >= 0 1/s, got {sag_gain}")
         self.sag_gain = float(sag_gain)
+        if not avoid_sag_gain >= 0:
+            raise ValueError(f"avoid_sag_gain must be >= 0 1/s, got {avoid_sag_gain}")
+        self.avoid_sag_gain = float(avoid_sag_gain)
         if posture_reference not in ("hold", "track", "grasp", "model"):
             raise ValueError("posture_reference must be 'hold', 'track', 'grasp' or 'model', "
                              f"got {posture_reference!r}")
@@ -316,7 +329,9 @@ class CarryController:
             if self.integrate == "command":
                 # the integral action on the arm's sag: the position error is taken up
                 # at K_e + sag_gain (see the module docstring)
-                vel[:3] += self.sag_gain * (np.asarray(sample.position) + offset_w - ee_meas)
+                # ... and harder while an obstacle moves the arm (β of the last tick)
+                k_sag = self.sag_gain + self.avoid_sag_gain * (1.0 - stack.last_beta)
+                vel[:3] += k_sag * (np.asarray(sample.position) + offset_w - ee_meas)
             stack.pose.set_target(pin.SE3(R, np.asarray(sample.position)), vel)
             stack.pose.set_offset(offset_w)
             if scale <= 0.0 or (adm is not None and adm.status is ForceStatus.STALE):
