@@ -51,6 +51,7 @@ camera:
   look_at: [0.55, -0.45, 0.2]
 ft_sensor:
   rate: 50.0
+  averaging: 0.01       # s: each sample the mean of its last 10 ms (docs/world.md section 7)
   force_noise: 0.1
   torque_noise: 0.005
 physics:

@@ -31,3 +31,4 @@ camera:
   enabled: true
 ft_sensor:
   rate: 50.0
+  averaging: 0.01       # s: each sample the mean of its last 10 ms (docs/world.md section 7)

@@ -356,7 +356,8 @@ class FTSensorConfig(Strict):
     sample is the mean of the wrench over the last ``averaging`` s before it,
     every physics step counted (the anti-aliasing a strain-gauge F/T does when
     it digitises far faster than it reports; default 0: the wrench at the
-    sampling step alone, docs/world.md section 7 says why); white noise standard
+    sampling step alone; the scenario files set 0.01, docs/world.md section 7
+    says why); white noise standard
     deviations ``force_noise`` (N) and ``torque_noise`` (N m) on each reported
     sample; a constant bias, given (``force_bias`` N, ``torque_bias`` N m) or
     drawn uniformly within +-``bias_range`` from the scenario seed;

@@ -20,9 +20,10 @@ admittance law regulates the squeeze along one axis.  Here:
   (given, or drawn from the scenario seed within +-0.5 N, +-0.02 N m: what a tare
   removes).  Samples every 1/``rate`` s (50 Hz); during ``dropouts`` no new
   sample arrives (the controller sees the last one go stale).
-- **Anti-aliasing** (``averaging`` s, default 0: off): each sample is the
-  mean of the wrench over the last ``averaging`` s (0.01: the 5 physics steps
-  up to the sampling step), as a strain-gauge F/T that digitises far faster
+- **Anti-aliasing** (``averaging`` s, default 0: off; 0.01 in the scenario
+  files): each sample is the mean of the wrench over the last ``averaging`` s
+  (0.01: the 5 physics steps up to the sampling step), as a strain-gauge F/T
+  that digitises far faster
   than it reports and low-passes before it decimates.  A point sample of
   MuJoCo's contact force aliases its millisecond-scale jumps (the box's
   contact with its stand switching between one and two points as it pivots on
@@ -30,7 +31,7 @@ admittance law regulates the squeeze along one axis.  Here:
   mean over ``n`` steps delays the sample by ``(n - 1) dt / 2``.  The world
   feeds the window's steps with :meth:`FTSensor.accumulate`; noise is added
   once, to the reported sample.  docs/world.md section 7 has what 10 ms does
-  to the carry and why it is not the default.
+  to the carry.
 """
 
 from __future__ import annotations
