@@ -39,8 +39,8 @@ the sag under the box's weight as it is lifted, and the change of sag as an
 avoidance moves the arm, left 6-10 mm of EE deviation for ~0.5 s; at 10 1/s
 it stays under 5 mm.  ``avoid_sag_gain`` raises it while an obstacle is near,
 by ``avoid_sag_gain (1 - β)``: as the avoidance's null-space motion slows
-after the closest approach the servos (e0 trailing its command by ~35 mrad,
-s0 by ~15 mrad) change the EE's sag across the carry, and a gain that high in
+after the closest approach the servos (e0 24-38 mrad off its command, s0 up
+to 17 mrad) change the EE's sag across the carry, and a gain that high in
 free space would stiffen the lift-off instead (docs/transport.md).
 
 The EE orientation is held at the grasp orientation (the paper keeps it
