@@ -189,6 +189,17 @@ def test_obstacle_partner_2_meets_the_targets(tmp_path):
     assert not p["dropped"] and not p["crushed"]
 
 
+def test_generalize_partner_2_meets_the_target(tmp_path):
+    """Fig. C4a with partner 2 (the largest error of the four): the 2 kg box
+    leaves its stand and is carried to the new goal with the squeeze within
+    1.5 N of the generalised force DMP's."""
+    res = run_experiment("generalize", tmp_path, seed=2)
+    p = res["per_partner"]["partner_2"]
+    assert p["force_err_max_N"] <= 1.5
+    assert not p["dropped"] and not p["crushed"] and p["slips"] == 0
+    assert p["qp_failures"] == 0 and p["joint_limit_violations"] == 0
+
+
 def test_the_median_over_partners_and_the_share_of_events():
     from wbc.transport.experiments import _median
 
