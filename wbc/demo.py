@@ -25,15 +25,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from wbc.profiles import min_jerk_array
+
 ROOT = Path(__file__).resolve().parents[1]
 OBSTACLE_RADIUS = 0.05  # m
 
 
 def ee_path(T0: pin.SE3, t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (world, m and m/s) of a minimum-jerk arc from T0."""
-    s = np.clip(t / duration, 0.0, 1.0)
-    ph = 10 * s**3 - 15 * s**4 + 6 * s**5
-    dph = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    ph, dph = min_jerk_array(t / duration)
+    dph = dph / duration
     d = np.array([0.0, 0.25, 0.0])
     lift = np.array([0.0, 0.0, 0.08])
     pos = T0.translation + np.outer(ph, d) + np.outer(np.sin(np.pi * ph), lift)

@@ -8,6 +8,7 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from wbc.config.base import BooleanInput
 from wbc.errors import ConfigError
 
 M = TypeVar("M", bound=BaseModel)
@@ -42,16 +43,23 @@ def _loc_to_field(loc: tuple[Any, ...]) -> str:
 
 
 def _strip_tags(loc: tuple[Any, ...], data: Any) -> tuple[Any, ...]:
-    """Drop the union tags pydantic inserts in error locations (``tasks[0].pose.gain``
-    -> ``tasks[0].gain``): a part that is not a key of the data there but is its
-    ``type`` value."""
+    """Drop the tags pydantic inserts in error locations, keeping the path in the
+    data: a discriminated union's ``type`` (``tasks[0].pose.gain`` ->
+    ``tasks[0].gain``), a union member's (``gain.constrained-float`` -> ``gain``,
+    ``a_max.dict[str,float].x`` -> ``a_max.x``) and a validator's
+    (``function-after[...]``).  A name that is not a key of the data where it
+    stands is a tag, unless it ends the path (a missing field)."""
     out = []
     cur = data
-    for part in loc:
-        if isinstance(part, str) and part.startswith("function-"):
-            continue
-        if isinstance(cur, dict) and part not in cur and cur.get("type") == part:
-            continue
+    for i, part in enumerate(loc):
+        if isinstance(part, str):
+            if part.startswith("function-"):
+                continue
+            if isinstance(cur, dict):
+                if part not in cur and (cur.get("type") == part or i < len(loc) - 1):
+                    continue
+            elif cur is not None:   # a name cannot index a list or a value: a tag
+                continue
         out.append(part)
         try:
             cur = cur[part]
@@ -69,11 +77,15 @@ def validation_to_config_error(exc: ValidationError, file: str | Path | None,
     if err.get("type") == "extra_forbidden":
         msg = "unknown key"
     msg = msg.removeprefix("Value error, ")
-    more = len(exc.errors()) - 1
+    value = err.get("input")
+    if isinstance(value, BooleanInput):   # a boolean where a number belongs (wbc.config.base)
+        msg, value = "expected a number, got a boolean", value.value
+    # a union reports one error per member at one place: count places, not members
+    more = len({_strip_tags(tuple(e.get("loc", ())), data) for e in exc.errors()}) - 1
     if more:
         msg += f" (and {more} more error{'s' if more > 1 else ''})"
     return ConfigError(msg, file=file, field=_loc_to_field(loc) or None,
-                       value=err.get("input"), has_value="input" in err)
+                       value=value, has_value="input" in err)
 
 
 def load_model(model: type[M], data: dict[str, Any] | str | Path,

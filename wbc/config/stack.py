@@ -11,12 +11,9 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+from wbc.config.base import Strict
 
 Weight = Annotated[float, Field(ge=0.0)] | Literal["beta", "1 - beta"]
 

@@ -63,6 +63,7 @@ import pinocchio as pin
 from wbc.control.admittance import AdmittanceController, ForceStatus
 from wbc.interface import RobotInterface
 from wbc.learning.stage import StagePrimitive
+from wbc.profiles import min_jerk
 from wbc.robot.capsules import ClosestPair
 from wbc.stack import Stack
 from wbc.tasks import PostureTask
@@ -80,11 +81,6 @@ class ObstacleSource(Protocol):
         """Closest pairs at time ``t`` (s) for joint positions ``q`` (rad)."""
         ...
 
-
-def _min_jerk(s: float) -> float:
-    """Minimum-jerk profile on [0, 1]: ``10 s^3 - 15 s^4 + 6 s^5``."""
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 class NoObstacles:
@@ -296,7 +292,7 @@ class CarryController:
             sample, moving = self._sample(t, scale)
             f_d = float(sample.force)
             if self.grasp_ramp > 0 and t - t0 < self.grasp_ramp:
-                f_d *= _min_jerk((t - t0) / self.grasp_ramp)
+                f_d *= min_jerk((t - t0) / self.grasp_ramp)
             offset_w = np.zeros(3)
             offset_v = np.zeros(3)
             offset_n = 0.0
@@ -308,7 +304,7 @@ class CarryController:
                 if ws is not None:
                     adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
                 gs = self.grasp_gain + (1.0 - self.grasp_gain) * (
-                    _min_jerk((t - self.start_time) / self.grasp_release)
+                    min_jerk((t - self.start_time) / self.grasp_release)
                     if self.grasp_release > 0 else float(t >= self.start_time))
                 off = adm.step(t, self.dt, np.array([0.0, 0.0, f_d]), gs,
                                integrate=t >= self.start_time)   # no integral on the stand

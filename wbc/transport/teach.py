@@ -59,15 +59,7 @@ import numpy as np
 
 from wbc.control.admittance import AdmittanceController
 from wbc.learning.demos import Demonstration, save_demo
-
-
-def _min_jerk(s: float) -> tuple[float, float]:
-    """Minimum-jerk profile on [0, 1] and its derivative with respect to ``s``."""
-    if s <= 0.0:
-        return 0.0, 0.0
-    if s >= 1.0:
-        return 1.0, 0.0
-    return s**3 * (10 - 15 * s + 6 * s * s), 30 * s * s * (1 - s) ** 2
+from wbc.profiles import min_jerk, min_jerk_derivatives
 
 
 @dataclass(frozen=True)
@@ -95,7 +87,7 @@ class TeacherGrip:
 
     def factor(self, t: float) -> float:
         """The squeeze at ``t`` s from the cue, as a multiple of the slip threshold."""
-        return self.hold + (self.carry - self.hold) * _min_jerk((t - self.delay) / self.rise)[0]
+        return self.hold + (self.carry - self.hold) * min_jerk((t - self.delay) / self.rise)
 
 
 @dataclass
@@ -140,7 +132,7 @@ class TeacherStage:
 
         self.t += dt
         s = min(max(self.t / self.T, 0.0), 1.0)
-        ph, dph = _min_jerk(s)
+        ph, dph = min_jerk(s), min_jerk_derivatives(s)[0]
         dph /= self.T
         bump = math.sin(math.pi * ph) ** 2
         dbump = 2 * math.sin(math.pi * ph) * math.cos(math.pi * ph) * math.pi * dph
@@ -148,7 +140,8 @@ class TeacherStage:
         vel = dph * self.d + dbump * self.style.wander
         g = self.grip
         if g.lift > 0:
-            la, dla = _min_jerk(self.t / g.lift_time)
+            la, dla = (min_jerk(self.t / g.lift_time),
+                        min_jerk_derivatives(self.t / g.lift_time)[0])
             pos[2] += g.lift * la * (1.0 - ph)
             vel[2] += g.lift * (dla / g.lift_time * (1.0 - ph) - la * dph)
         z = np.zeros(3)

@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wbc.profiles import min_jerk
 from wbc.robot.capsules import ClosestPair
 from wbc.world.mjcf import GROUP_SCENE, OBSTACLE, contact_attrs, matrix_to_quat, rpy_to_matrix
-from wbc.world.partner import min_jerk
 
 if TYPE_CHECKING:
     import mujoco

@@ -74,6 +74,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from wbc.profiles import min_jerk, min_jerk_derivatives
+
 if TYPE_CHECKING:
     from wbc.world.mjcf import Mjcf
     from wbc.world.scenario import CarryConfig, PartnerConfig
@@ -199,19 +201,6 @@ class Person:
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
-
-
-def min_jerk(s: float) -> float:
-    """Minimum-jerk profile on [0, 1] (Flash & Hogan 1985): 10s^3 - 15s^4 + 6s^5."""
-    s = 0.0 if s <= 0.0 else 1.0 if s >= 1.0 else s
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
-
-
-def min_jerk_derivatives(s: float) -> tuple[float, float]:
-    """First and second derivatives of :func:`min_jerk` with respect to ``s``."""
-    if s <= 0.0 or s >= 1.0:
-        return 0.0, 0.0
-    return 30.0 * s * s * (1.0 - s) ** 2, 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s)
 
 
 class CarryPath:

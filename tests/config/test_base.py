@@ -1,0 +1,67 @@
+"""The one strict base of every configuration schema (wbc/config/base.py)."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import pytest
+from pydantic import Field, ValidationError
+
+from wbc.config.base import Strict
+from wbc.config.loader import load_model
+from wbc.errors import ConfigError
+
+
+class Example(Strict):
+    x: float = 1.0
+    w: Annotated[float, Field(ge=0.0)] | Literal["beta"] = 1.0
+    v: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    m: dict[str, float] = Field(default_factory=dict)
+    flag: bool = False
+    n: int = 3
+
+
+@pytest.mark.parametrize("field", ["x", "w"])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_numbers_are_refused(field: str, bad: float) -> None:
+    with pytest.raises(ValidationError, match="finite number"):
+        Example(**{field: bad})
+
+
+def test_non_finite_numbers_inside_containers_are_refused() -> None:
+    with pytest.raises(ValidationError, match="finite number"):
+        Example(v=[0.0, math.nan, 0.0])
+    with pytest.raises(ValidationError, match="finite number"):
+        Example(m={"a": math.inf})
+
+
+@pytest.mark.parametrize(("data", "field"), [({"x": True}, "x"), ({"w": False}, "w"),
+                                           ({"n": True}, "n"), ({"v": [0, True, 0]}, "v[1]"),
+                                           ({"m": {"a": True}}, "m.a")])
+def test_a_boolean_is_not_a_number(data: dict, field: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_model(Example, data, file="c.yaml")
+    assert info.value.field == field and "expected a number, got a boolean" in str(info.value)
+    assert info.value.value in (True, False)
+
+
+def test_booleans_numbers_and_strings_where_they_belong() -> None:
+    e = Example(flag=True, x="1e-3", w="beta", n=2, v=[1, 2, 3])
+    assert (e.flag, e.x, e.w, e.n, e.v) == (True, 1e-3, "beta", 2, (1.0, 2.0, 3.0))
+
+
+def test_unknown_keys_are_refused_with_file_field_and_value(tmp_path) -> None:
+    f = tmp_path / "c.yaml"
+    f.write_text("x: 2.0\nxx: 3\n")
+    with pytest.raises(ConfigError) as info:
+        load_model(Example, f)
+    assert info.value.field == "xx" and "unknown key" in str(info.value)
+    assert str(f) in str(info.value)
+
+
+def test_a_union_error_names_the_field_not_the_member() -> None:
+    with pytest.raises(ConfigError) as info:
+        load_model(Example, {"w": -1.0}, file="c.yaml")
+    assert info.value.field == "w" and info.value.value == -1.0
+    assert "more error" not in str(info.value)   # the union's members are one place

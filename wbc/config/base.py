@@ -1,0 +1,102 @@
+"""The one strict base of every configuration schema (``wbc/config/``).
+
+Every YAML a user writes (stack, robot, scenario, perception, learning, sweep)
+is validated by a pydantic model derived from :class:`Strict`:
+
+- unknown keys are errors (``extra="forbid"``): a typo never passes silently;
+- numbers must be finite (``allow_inf_nan=False``): NaN and inf are refused
+  with "Input should be a finite number", wherever they stand;
+- a boolean is not a number: ``dt: true`` is refused instead of read as 1.0
+  (pydantic's lax mode would coerce it), also inside lists and mappings of
+  numbers (one level deep: the items of a list or the values of a mapping).
+
+Errors are turned into :class:`wbc.errors.ConfigError` (file, field, value)
+by :func:`wbc.config.loader.load_model`, the one way configuration errors are
+reported.
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, model_validator
+
+
+def _admits_bool(annotation: Any) -> bool:
+    """True when ``annotation`` accepts a bool in its own right (``bool``,
+    ``Any``, ``object`` or a Literal of booleans, anywhere in a union)."""
+    if annotation in (bool, Any, object):
+        return True
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _admits_bool(typing.get_args(annotation)[0])
+    if origin is typing.Literal:
+        return any(isinstance(a, bool) for a in typing.get_args(annotation))
+    if origin in (typing.Union, types.UnionType):
+        return any(_admits_bool(a) for a in typing.get_args(annotation))
+    return False
+
+
+def _is_numeric(annotation: Any) -> bool:
+    """True when ``annotation`` is a number, or a container of numbers."""
+    if annotation in (int, float):
+        return True
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _is_numeric(args[0])
+    if origin in (typing.Union, types.UnionType, list, tuple, dict, set, frozenset):
+        vals = args[1:] if origin is dict else args
+        return any(_is_numeric(a) for a in vals if a is not Ellipsis)
+    return False
+
+
+class BooleanInput:
+    """A boolean found where a number belongs, kept for the error message: no
+    number type accepts it, so pydantic reports the field (and the list index
+    or key) where it stands, and the loader shows the original ``value``."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: bool) -> None:
+        self.value = value
+
+    def __repr__(self) -> str:
+        return repr(self.value)
+
+
+def _mark_bools(value: Any) -> Any:
+    """``value`` with its booleans (itself, or the items of a list or mapping)
+    wrapped in :class:`BooleanInput`; ``value`` itself when it holds none."""
+    if isinstance(value, bool):
+        return BooleanInput(value)
+    if isinstance(value, list) and any(isinstance(v, bool) for v in value):
+        return [BooleanInput(v) if isinstance(v, bool) else v for v in value]
+    if isinstance(value, dict) and any(isinstance(v, bool) for v in value.values()):
+        return {k: BooleanInput(v) if isinstance(v, bool) else v for k, v in value.items()}
+    return value
+
+
+class Strict(BaseModel):
+    """Base of every configuration model: see the module docstring."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        out = None
+        for name, value in data.items():
+            f = cls.model_fields.get(name)
+            if f is None or not isinstance(value, (bool, list, dict)):
+                continue
+            if _is_numeric(f.annotation) and not _admits_bool(f.annotation):
+                marked = _mark_bools(value)
+                if marked is not value:
+                    out = dict(data) if out is None else out
+                    out[name] = marked
+        return data if out is None else out
