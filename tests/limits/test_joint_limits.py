@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -14,22 +15,31 @@ from wbc.tasks import TickContext
 _cache: dict = {}
 
 
-def _stack():
-    if "s" not in _cache:
+def _stack(engine: str = "python"):
+    if engine not in _cache:
         from wbc.stack import load_stack
 
-        _cache["s"] = load_stack(ROOT / "tasks" / "avoid.yaml")
-    return _cache["s"]
+        stack = load_stack(ROOT / "tasks" / "avoid.yaml")
+        if engine == "native":
+            from tests.native.conftest import native_or_fail
+
+            native_or_fail()
+            stack.use_engine("native")
+        _cache[engine] = stack
+    return _cache[engine]
 
 
+@pytest.mark.parametrize("engine", ["python", "native"])
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(u=st.lists(st.floats(-1.0, 1.0), min_size=7, max_size=7),
        push=st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6),
        edge=st.floats(0.0, 1.0), obstacle=st.booleans())
-def test_commands_never_leave_the_limits(u, push, edge, obstacle):
-    """Random configurations (many right at a limit) and far targets: the next
-    configuration ``q + q' dt`` is inside the position limits and ``|q'| <= v_max``."""
-    stack = _stack()
+def test_commands_never_leave_the_limits(engine, u, push, edge, obstacle):
+    """Random configurations (many right at a limit) and far targets: every tick is
+    solved (a reachable state), the next configuration ``q + q' dt`` is inside the
+    position limits and ``|q'| <= v_max``, in both engines (each warm-started from
+    the previous example, as a running controller is)."""
+    stack = _stack(engine)
     robot = stack.robot
     lo, hi = robot.limits.q_min, robot.limits.q_max
     u = np.asarray(u)

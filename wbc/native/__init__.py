@@ -102,7 +102,7 @@ class NativeEngine:
         st = solver.backend.settings
         eng.set_solver(solver.regularization, solver.min_norm, solver.rank_tol,
                        float(st.get("eps_abs", 1e-9)), float(st.get("eps_rel", 0.0)),
-                       int(st.get("max_iter", 200)))
+                       int(st.get("max_iter", 200)), solver.free_curvature)
         eng.set_joint_names(list(robot.joint_names))
         caps = robot.capsules
         links = list(caps.link_names)

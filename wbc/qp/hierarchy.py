@@ -27,6 +27,23 @@ fails on a lower level even from a cold start, that level is skipped this tick
 definite; it is tiny, so the levels stay strict (its bias is ``ε/σ²`` for a
 task singular value ``σ``).
 
+Free directions.  A level whose rows leave directions free (the EE pose task's
+one null direction on a 7-DOF arm) has Hessian eigenvalues of only ``ε`` there.
+Where the QP backend solves it, an iterative solver crawls along them: each
+ProxQP iteration closes ``ε / (ε + ρ)`` of the gap along an eigenvalue ``ε``
+(``ρ`` its proximal parameter, 1e-6), so when a bound makes the free direction
+move, 200 iterations were not enough (issue 21: the tick held position on a
+reachable state).  Those directions are the lower levels' to settle: they solve
+in ``x* + Z z``, ``Z`` spanning exactly them, and the minimum-norm stage after
+them.  So, where a later stage re-decides a level's free directions, the level
+is posed with the curvature ``μ N N^T`` added along them (``N`` their
+orthonormal basis, ``μ = free_curvature`` times the largest diagonal entry of
+the level's Hessian, 1e-6 by default): the QP is well conditioned, and the
+level's own task value is unchanged, except where a bound couples a free
+direction with the task's, where it is optimal to ``O(μ / σ²)`` (1e-6 of the
+task's scale).  A level left to ``ε`` (the last, with no minimum-norm stage
+after it) keeps its ``ε`` alone.
+
 Minimum norm: directions that no level fixes are settled by a last,
 well-conditioned stage ``min 1/2 |x* + Z z|^2`` under the hard constraints.
 ``min_norm="auto"`` runs it when the last level has fewer rows than the
@@ -143,13 +160,19 @@ class HierarchicalSolver:
         min_norm: ``"auto"``, ``"always"`` or ``"never"`` (module docstring).
         rank_tol: relative singular-value threshold deciding which directions a
             level fixes.
+        free_curvature: ``μ`` of the module docstring, relative to the largest
+            diagonal entry of a level's Hessian (0 disables it).
         settings: backend settings (tolerances, iteration limits).
     """
 
     def __init__(self, n: int, backend: str = "proxsuite", regularization: float = 1e-10,
-                 min_norm: str = "auto", rank_tol: float = 1e-9, **settings: float) -> None:
+                 min_norm: str = "auto", rank_tol: float = 1e-9, free_curvature: float = 1e-6,
+                 **settings: float) -> None:
         if not regularization > 0:
             raise ValueError(f"regularization must be > 0, got {regularization}")
+        if not (math.isfinite(free_curvature) and free_curvature >= 0):
+            raise ValueError(f"free_curvature must be finite and >= 0, got {free_curvature}")
+        self.free_curvature = float(free_curvature)
         if min_norm not in ("auto", "always", "never"):
             raise ValueError(f"min_norm must be 'auto', 'always' or 'never', got {min_norm!r}")
         self.n = n
@@ -195,10 +218,17 @@ class HierarchicalSolver:
             self.info.skipped.append((k, str(exc)))
             return np.zeros(m)
 
-    def _first_level(self, k: int, lev: Level, cons: Constraints, need_null: bool
-                     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """The first level solved, in the whole space; and, when ``need_null`` and
-        it comes for free, the null-space basis of its rows.
+    def _free_curvature(self, H: np.ndarray, N: np.ndarray) -> None:
+        """Add ``μ N N^T`` to ``H`` in place (module docstring, "Free directions")."""
+        if N.shape[1] and self.free_curvature > 0:
+            H += (self.free_curvature * float(np.max(np.diag(H)))) * (N @ N.T)
+
+    def _first_level(self, k: int, lev: Level, cons: Constraints, need_null: bool,
+                     reused: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """The first level solved, in the whole space; and the null-space basis of
+        its rows when it comes for free (``need_null``) or when the QP backend
+        runs and a later stage re-decides its free directions (``reused``: the
+        backend then gets them with ``μ``, see the module docstring).
 
         A level of one block whose rows leave directions free (fewer rows than
         variables: the EE pose task above the paper's level 2) is solved first
@@ -236,6 +266,11 @@ class HierarchicalSolver:
                 Aw = A.T * w
                 H += Aw @ A
                 g -= Aw @ b
+        if reused:
+            if N is None:
+                N = null_space(parts[0][0] if len(parts) == 1 else np.vstack([p[0] for p in parts]),
+                               self.rank_tol)
+            self._free_curvature(H, N)
         x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
         return x, N
 
@@ -264,10 +299,13 @@ class HierarchicalSolver:
             parts = lev.parts
             if not parts or free == 0:
                 continue
-            rows = 0
+            rows = lev.rows
+            # the space left free: needed by the levels below, and by the last
+            # stage when fewer rows than free directions were given
+            reused = k != last or (self.min_norm == "auto" and rows < free) \
+                or self.min_norm == "always"
             if Z is None:
-                x, N = self._first_level(k, lev, cons, need_null=k != last)
-                rows = lev.rows
+                x, N = self._first_level(k, lev, cons, k != last, reused)
                 AZs = [p[0] for p in parts]
             else:
                 H = np.full((1, 1), eps) if free == 1 else eps * np.eye(free)
@@ -279,7 +317,11 @@ class HierarchicalSolver:
                     H += Aw @ AZ
                     g -= Aw @ (b - A @ x)
                     AZs.append(AZ)
-                    rows += A.shape[0]
+                N = None
+                if reused:
+                    N = null_space(AZs[0] if len(AZs) == 1 else np.vstack(AZs), self.rank_tol)
+                    if free > 1:   # (a single free direction is solved exactly)
+                        self._free_curvature(H, N)
                 x = x + Z @ self._subproblem(k, H, g, x, Z, cons)
             # the next levels start from a point exactly inside the box
             np.minimum(np.maximum(x, lb, out=x), ub, out=x)
@@ -290,15 +332,11 @@ class HierarchicalSolver:
                 info.iterations.append(self.backend.last_iterations)
                 info.residuals.append(float(np.sqrt(sum(
                     np.sum(w * (A @ x - b) ** 2) for A, b, w, _ in parts))))
-            # the space left free: needed by the levels below, and by the last
-            # stage when fewer rows than free directions were given
-            if k != last or (self.min_norm == "auto" and rows < free) or self.min_norm == "always":
-                if Z is None and N is not None:
-                    Z = N
-                else:
+            if reused:
+                if N is None:
                     M = AZs[0] if len(AZs) == 1 else np.vstack(AZs)
                     N = null_space(M, self.rank_tol)
-                    Z = N if Z is None else Z @ N
+                Z = N if Z is None else Z @ N
                 free = Z.shape[1]
             else:
                 free = 0

@@ -335,8 +335,9 @@ class Engine {
 
   // ------------------------------------------------------------ set-up calls
   void set_solver(double regularization, const std::string &min_norm, double rank_tol,
-                  double eps_abs, double eps_rel, long max_iter) {
+                  double eps_abs, double eps_rel, long max_iter, double free_curvature) {
     eps_ = regularization;
+    free_curvature_ = free_curvature;
     min_norm_ = min_norm == "always" ? 2 : (min_norm == "never" ? 0 : 1);
     rank_tol_ = rank_tol;
     qp_.eps_abs = eps_abs;
@@ -906,8 +907,30 @@ class Engine {
     }
   }
 
+  // HierarchicalSolver._free_curvature: H += mu N N^T, mu = free_curvature max(diag H)
+  void add_free_curvature(Mat &H, const Mat &N) const {
+    if (N.cols() == 0 || !(free_curvature_ > 0)) return;
+    const double mu = free_curvature_ * H.diagonal().maxCoeff();
+    H.noalias() += mu * (N * N.transpose());
+  }
+
+  // the rows of a level's blocks, stacked (B(i): block i's rows)
+  template <class F>
+  static Mat stack_rows(size_t count, long cols, F B) {
+    long total = 0;
+    for (size_t i = 0; i < count; ++i) total += B(i).rows();
+    Mat M(total, cols);
+    long r = 0;
+    for (size_t i = 0; i < count; ++i) {
+      M.middleRows(r, B(i).rows()) = B(i);
+      r += B(i).rows();
+    }
+    return M;
+  }
+
   // HierarchicalSolver._first_level
-  Vec first_level(int k, const std::vector<Part> &parts, bool need_null, Mat &N, bool &haveN) {
+  Vec first_level(int k, const std::vector<Part> &parts, bool need_null, bool reused, Mat &N,
+                  bool &haveN) {
     haveN = false;
     const Part &p0 = parts[0];
     if (need_null && parts.size() == 1 && p0.A.rows() < nv_ && !p0.per_row) {
@@ -945,6 +968,16 @@ class Engine {
         g.noalias() -= Aw * p.b;
       }
     }
+    if (reused) {
+      if (!haveN) {
+        N = null_space(stack_rows(parts.size(), nv_, [&](size_t i) -> const Mat & {
+                         return parts[i].A;
+                       }),
+                       rank_tol_);
+        haveN = true;
+      }
+      add_free_curvature(H, N);
+    }
     return qp_.solve(k, H, g, nullptr, lb_, ub_, true);
   }
 
@@ -964,19 +997,30 @@ class Engine {
       long rows = 0;
       for (const Part &p : parts) rows += p.A.rows();
       bool haveN = false;
-      std::vector<Mat> AZs;
+      // the space left free: needed by the levels below, and by the last stage
+      // when fewer rows than free directions were given
+      const bool reused = k != last || (min_norm_ == 1 && rows < free_) || min_norm_ == 2;
       if (!haveZ) {
-        x = first_level(k, parts, k != last, N, haveN);
+        x = first_level(k, parts, k != last, reused, N, haveN);
         haveX = true;
       } else {
         Mat H = (free_ == 1) ? Mat::Constant(1, 1, eps_) : Mat(eps_ * Mat::Identity(free_, free_));
         Vec g = eps_ * (Z.transpose() * x);
+        std::vector<Mat> AZs;
         for (const Part &p : parts) {
           Mat AZ = p.A * Z;
           Mat Aw = p.per_row ? Mat(AZ.transpose() * p.wrow.asDiagonal()) : Mat(AZ.transpose() * p.w);
           H.noalias() += Aw * AZ;
           g.noalias() -= Aw * (p.b - p.A * x);
           AZs.push_back(std::move(AZ));
+        }
+        if (reused) {
+          N = null_space(stack_rows(AZs.size(), Z.cols(), [&](size_t i) -> const Mat & {
+                           return AZs[i];
+                         }),
+                         rank_tol_);
+          haveN = true;
+          if (free_ > 1) add_free_curvature(H, N);  // (one free direction: solved exactly)
         }
         x = x + Z * subproblem(k, H, g, x, Z);
       }
@@ -985,22 +1029,13 @@ class Engine {
         throw NoSolution{"level " + std::to_string(k) +
                              ": the solver returned a non-finite solution",
                          k, "nan"};
-      if (k != last || (min_norm_ == 1 && rows < free_) || min_norm_ == 2) {
-        if (!haveZ && haveN) {
-          Z = N;
-        } else {
-          long total = 0;
-          for (const Part &p : parts) total += p.A.rows();
-          Mat M(total, haveZ ? Z.cols() : n);
-          long r = 0;
-          for (size_t i = 0; i < parts.size(); ++i) {
-            const Mat &B = haveZ ? AZs[i] : parts[i].A;
-            M.middleRows(r, B.rows()) = B;
-            r += B.rows();
-          }
-          Mat Nn = null_space(M, rank_tol_);
-          Z = haveZ ? Mat(Z * Nn) : Nn;
-        }
+      if (reused) {
+        if (!haveN)
+          N = null_space(stack_rows(parts.size(), n, [&](size_t i) -> const Mat & {
+                           return parts[i].A;
+                         }),
+                         rank_tol_);
+        Z = haveZ ? Mat(Z * N) : N;
         haveZ = true;
         free_ = Z.cols();
       } else {
@@ -1027,7 +1062,7 @@ class Engine {
   pinocchio::Data data_;
   int nv_ = 0;
   double dt_;
-  double eps_ = 1e-10, rank_tol_ = 1e-9;
+  double eps_ = 1e-10, rank_tol_ = 1e-9, free_curvature_ = 1e-6;
   int min_norm_ = 1;  // 0 never, 1 auto, 2 always
   Proxsuite qp_;
   Mat eps_eye_;
