@@ -100,16 +100,18 @@ def test_a_six_vector_gain_is_linear_then_angular(baxter):
     and solved exactly for one tick, a gain with no angular part moves the position
     error and leaves the orientation error where it was (to second order)."""
     q = baxter.neutral()
-    task = _task(baxter, q)
-    task.gain = np.array([1.0, 2.0, 3.0, 0.0, 0.0, 0.0])
+    K = np.array([1.0, 2.0, 3.0, 0.0, 0.0, 0.0])
+    target = _task(baxter, q).target
+    task = PoseTask(baxter, "right_gripper", gain=K)
+    task.set_target(target)
     baxter.update(q)
     e0 = task.compute_error(baxter)
     assert np.abs(e0[:3]).min() > 1e-3 and np.abs(e0[3:]).min() > 1e-3
     A, b = task.compute_rows(baxter)
-    np.testing.assert_allclose(b, task.gain * e0, atol=1e-12)
+    np.testing.assert_allclose(b, K * e0, atol=1e-12)
     qd = np.linalg.lstsq(A, b, rcond=None)[0]
     dt = 1e-3
     baxter.update(q + qd * dt)
     e1 = task.compute_error(baxter)
-    np.testing.assert_allclose((e1 - e0) / dt, -task.gain * e0, atol=2e-3)
+    np.testing.assert_allclose((e1 - e0) / dt, -K * e0, atol=2e-3)
     assert np.abs(e1[3:] - e0[3:]).max() < 1e-6
