@@ -1,0 +1,57 @@
+"""The carry loop's settings (wbc/config/carry.py)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pydantic import ValidationError
+
+from wbc.config.carry import AVOID_SAG_GAIN, SAG_GAIN, CarryConfig, load_carry_config
+from wbc.errors import ConfigError
+
+
+def test_the_defaults_are_the_carrys():
+    cfg = CarryConfig()
+    assert (cfg.sag_gain, cfg.avoid_sag_gain) == (SAG_GAIN, AVOID_SAG_GAIN) == (10.0, 10.0)
+    assert (cfg.rate, cfg.start_time, cfg.integrate, cfg.resync) == (100.0, 1.0, "command", 0.1)
+    assert (cfg.grasp_ramp, cfg.grasp_gain, cfg.grasp_release) == (0.5, 0.5, 0.5)
+    assert (cfg.posture_reference, cfg.posture_release) == ("track", 0.5)
+    assert (cfg.pose_task, cfg.posture_task) == ("pose", "posture")
+    assert load_carry_config(None) == cfg and load_carry_config(cfg) is cfg
+    with pytest.raises(ValidationError):
+        cfg.sag_gain = 3.0                       # frozen: the loop was built with it
+
+
+def test_a_yaml_file_is_validated_with_file_field_and_value(tmp_path):
+    f = tmp_path / "carry.yaml"
+    f.write_text("sag_gain: 7.5\nposture_reference: hold\n")
+    cfg = load_carry_config(f)
+    assert cfg.sag_gain == 7.5 and cfg.posture_reference == "hold" and cfg.grasp_gain == 0.5
+    for text, field, value in (("sag_gain: -1\n", "sag_gain", -1),
+                               ("grasp_gain: 1.5\n", "grasp_gain", 1.5),
+                               ("grasp_gain: true\n", "grasp_gain", True),
+                               ("rate: .nan\n", "rate", None),
+                               ("integrate: both\n", "integrate", "both"),
+                               ("posture_reference: elsewhere\n", "posture_reference",
+                                "elsewhere"),
+                               ("pose_task: ''\n", "pose_task", ""),
+                               ("sag_gian: 3\n", "sag_gian", 3)):
+        f.write_text(text)
+        with pytest.raises(ConfigError) as exc:
+            load_carry_config(f)
+        e = exc.value
+        assert e.file == str(f) and e.field == field, text
+        if value is None:
+            assert math.isnan(e.value)
+        else:
+            assert e.value == value and type(e.value) is type(value)
+    with pytest.raises(ConfigError, match="unknown key"):
+        load_carry_config({"sag_gian": 3.0})
+
+
+def test_a_mapping_gives_the_same_errors_without_a_file():
+    with pytest.raises(ConfigError, match=r"^field 'resync': .*greater than 0 \(got 0\.0\)"):
+        load_carry_config({"resync": 0.0})
+    with pytest.raises(ConfigError, match="in.yaml, field 'start_time'"):
+        load_carry_config({"start_time": -1.0}, file="in.yaml")

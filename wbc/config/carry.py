@@ -1,0 +1,101 @@
+"""Schema of the carry loop's settings (:class:`wbc.transport.loop.CarryController`).
+
+What the loop does with each (docs/transport.md, "The control loop"; the
+module docstring of :mod:`wbc.transport.loop`): SI units, times in s from the
+robot clock's start, gains in 1/s.  The defaults are the carry's, as the
+paper's experiments run it (``wbc experiment``, ``wbc run``); the teacher's
+hand in :func:`wbc.transport.teach.teach_carry` runs the loop with
+:data:`TEACHING_SAG_GAIN` and no avoidance gain instead.
+
+Load one from YAML or a mapping with :func:`load_carry_config`: a bad value is
+a :class:`wbc.errors.ConfigError` naming the file, the field and the value
+(:mod:`wbc.config.loader`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import ConfigDict, Field
+
+from wbc.config.base import Strict
+from wbc.config.loader import load_model
+
+#: 1/s, the carry's integral gain on the EE position error, on top of the pose
+#: task's K_e = 5 (the stack's): the load the servos give way to changes as the
+#: avoidance and the partner move the arm; at 5 1/s the EE trailed that change by
+#: 4.5-5.5 mm (obstacle, partners 2 and 4), at 10 1/s by 3.6-4.6 mm, and
+#: force-control's worst error fell from 1.95 to 1.52 N (docs/transport.md)
+SAG_GAIN = 10.0
+#: 1/s, how much the integral gain rises while an obstacle moves the arm (times
+#: 1 - β): the avoidance's null-space motion changes the servos' load; partner
+#: 2's EE trailed it by 4.7 / 5.1 mm (obstacle / obstacle --perception, with the
+#: F/T sensor's 10 ms window), at 10 by 3.8 / 4.0 mm.  Not in free space: 15 1/s
+#: on every tick put generalize's partner 1 at 1.63 / 1.87 N (teachings 0 / 1;
+#: docs/transport.md)
+AVOID_SAG_GAIN = 10.0
+#: 1/s, the integral gain of the teacher's hand (the demonstrations were recorded
+#: with it; no avoidance gain: teaching happens in free space)
+TEACHING_SAG_GAIN = 5.0
+
+PositiveFloat = Annotated[float, Field(gt=0.0)]
+NonNegative = Annotated[float, Field(ge=0.0)]
+#: the posture-reference policies (:mod:`wbc.transport.posture`)
+PostureReferenceName = Literal["track", "hold", "grasp", "model"]
+
+
+class CarryConfig(Strict):
+    """The carry loop's settings; immutable once made (see the module docstring)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    #: Hz, the control rate (Baxter's 100 Hz); the stack's dt becomes 1 / rate
+    rate: PositiveFloat = 100.0
+    #: s, the lift cue: the stage holds its start (the grasp) until then
+    start_time: NonNegative = 1.0
+    #: what the command θ_d = θ + q' dt is integrated from: ``"command"`` the
+    #: previous command (integral action on the servos' lag and sag), ``"measured"``
+    #: the measured joints (the literal A30)
+    integrate: Literal["command", "measured"] = "command"
+    #: rad, the integrated command is pulled back to the measured joints when they
+    #: differ by more than this (the arm blocked or pushed): no wind-up
+    resync: PositiveFloat = 0.1
+    #: 1/s, the integral gain on the EE position error (``integrate="command"``)
+    sag_gain: NonNegative = SAG_GAIN
+    #: 1/s, added to ``sag_gain`` times 1 - β (β of the last tick)
+    avoid_sag_gain: NonNegative = AVOID_SAG_GAIN
+    #: s, the expected squeeze is ramped in from zero over this (minimum jerk)
+    grasp_ramp: NonNegative = 0.5
+    #: the admittance's force gain is scaled by this before the cue (the box rests
+    #: on its support: the stiffest thing the arm pushes against) ...
+    grasp_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    #: s, ... and back to 1 over this after the cue (minimum jerk; 0: at the cue)
+    grasp_release: NonNegative = 0.5
+    #: the posture task's reference (A22-A23): ``"track"`` the measured posture in
+    #: free space, held while an obstacle is within L_max, then released;
+    #: ``"hold"`` the robot's reference posture in free space, the posture at the
+    #: obstacle's arrival while one is near; ``"grasp"`` the posture at the first
+    #: tick; ``"model"`` the stack's own reference (:mod:`wbc.transport.posture`)
+    posture_reference: PostureReferenceName = "track"
+    #: s, ``"track"``: when the obstacle has gone the held reference is released
+    #: towards the measured posture with this time constant (0: snapped to it)
+    posture_release: NonNegative = 0.5
+    #: the name of the stack's pose task the loop gives the EE target to (A17)
+    pose_task: Annotated[str, Field(min_length=1)] = "pose"
+    #: the name of the stack's posture task whose reference the policy sets
+    posture_task: Annotated[str, Field(min_length=1)] = "posture"
+
+
+def load_carry_config(data: CarryConfig | Mapping[str, Any] | str | Path | None = None,
+                      file: str | Path | None = None) -> CarryConfig:
+    """A :class:`CarryConfig` from a YAML file, a mapping of its fields (errors
+    name ``file`` if given) or a config (returned as is); None: the defaults."""
+    if isinstance(data, CarryConfig):
+        return data
+    if data is None:
+        return CarryConfig()
+    if isinstance(data, Mapping):
+        data = dict(data)
+    return load_model(CarryConfig, data, file=file)
