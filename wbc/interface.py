@@ -14,6 +14,13 @@ The controller sees only what a real Baxter setup gives (NOTES.md section 5:
 and it sends joint position targets, optionally with a velocity feed-forward
 (:meth:`RobotInterface.command`, Baxter's joint position mode).
 
+Obstacles reach the controller through an :class:`ObstacleSource`: the closest
+robot-obstacle pairs each tick and how fast the controller may move on what it
+sees (``speed_scale``; a depth camera whose frames go stale lowers it).  The
+perception pipeline (:class:`wbc.perception.source.PerceptionSource`) is one,
+from the depth frames of this interface; the simulator's ground truth
+(:class:`wbc.transport.sources.TruthObstacles`) is another, for evaluation.
+
 :class:`RobotInterface` is a :class:`typing.Protocol`: the simulated world
 (:class:`wbc.world.world.SimRobot`) implements it, and a ROS-connected Baxter
 could implement it later with the same methods.  Ground truth that only a
@@ -40,10 +47,13 @@ Conventions (SI units throughout):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from wbc.robot.capsules import ClosestPair
 
 
 @dataclass(frozen=True)
@@ -201,4 +211,28 @@ class RobotInterface(Protocol):
         feed-forward (rad/s).  Targets are held until the next command; targets
         outside the joint limits are clipped to them; a non-finite value is an
         error (``ValueError``)."""
+        ...
+
+
+@runtime_checkable
+class ObstacleSource(Protocol):
+    """Where the controller gets the closest robot-obstacle pairs each tick
+    (world frame, m; see the module docstring).
+
+    The carry loop (:mod:`wbc.transport.loop`) calls :meth:`pairs` once a tick,
+    then reads :attr:`speed_scale`.
+    """
+
+    def pairs(self, t: float, q: np.ndarray) -> Sequence[ClosestPair]:
+        """The closest robot-obstacle pairs at time ``t`` (s) for the measured
+        joint positions ``q`` (rad, ordered as :attr:`RobotInterface.joint_names`);
+        empty when nothing is near."""
+        ...
+
+    @property
+    def speed_scale(self) -> float:
+        """How fast the controller may move on what the source sees, in [0, 1],
+        read after :meth:`pairs`: 1 on fresh data; a source whose data go stale
+        lowers it, and the loop slows its stage (and its command) by it, holding
+        the arm still at 0."""
         ...

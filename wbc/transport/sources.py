@@ -13,11 +13,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from wbc.interface import ObstacleSource
 from wbc.robot.capsules import ClosestPair
 
 
 class TruthObstacles:
-    """Closest pairs from the world's ground truth (within ``max_distance``, m)."""
+    """Closest pairs from the world's ground truth (within ``max_distance``, m);
+    never stale (``speed_scale`` 1)."""
+
+    speed_scale = 1.0
 
     def __init__(self, truth, max_distance: float = 0.5) -> None:
         self.truth = truth
@@ -43,7 +47,7 @@ class PaddedObstacles:
     ``speed_scale`` and ``state`` are those of the wrapped source.
     """
 
-    def __init__(self, source, pad: float) -> None:
+    def __init__(self, source: ObstacleSource, pad: float) -> None:
         if not pad >= 0:
             raise ValueError(f"pad must be >= 0 m, got {pad}")
         self.source = source
@@ -51,7 +55,7 @@ class PaddedObstacles:
 
     @property
     def speed_scale(self) -> float:
-        return float(getattr(self.source, "speed_scale", 1.0))
+        return float(self.source.speed_scale)
 
     @property
     def state(self):
