@@ -160,7 +160,7 @@ def _seeing(args: argparse.Namespace, label: str, scenario: str | None
     watch = Watch([live, rec], label=label, realtime=args.realtime, progress=bars)
     interrupted = False
     try:
-        yield watch.hook
+        yield watch.attach
     except KeyboardInterrupt:
         interrupted = True
         raise

@@ -8,12 +8,33 @@ import pytest
 from tests.transport.conftest import clear_scenario
 
 
-def _controller(world, stack, stage, **kw):
+def _controller(world, stack, stage, obstacles=None, observers=(), **settings):
+    """The loop on the teacher's stage, with the teacher's settings (sag gain 5 1/s,
+    no avoidance gain) unless ``settings`` say otherwise."""
+    from wbc.config.carry import TEACHING_SAG_GAIN
     from wbc.control.admittance import AdmittanceController
     from wbc.transport.loop import CarryController
 
-    return CarryController(world.robot, stack, stage, admittance=AdmittanceController(),
-                           start_time=world.scenario.carry.start_time, **kw)
+    cfg = dict(start_time=world.scenario.carry.start_time, sag_gain=TEACHING_SAG_GAIN,
+               avoid_sag_gain=0.0) | settings
+    return CarryController(world.robot, stack, stage, cfg, admittance=AdmittanceController(),
+                           obstacles=obstacles, observers=observers)
+
+
+class EachTick:
+    """An observer calling ``fn(ctrl, tick)`` after every tick."""
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+
+    def run_started(self, ctrl, n):
+        pass
+
+    def tick_done(self, ctrl, tick):
+        self.fn(ctrl, tick)
+
+    def run_ended(self, ctrl):
+        pass
 
 
 def test_squeeze_is_ramped_in_and_reached_before_the_cue(carry_setup):
@@ -22,7 +43,7 @@ def test_squeeze_is_ramped_in_and_reached_before_the_cue(carry_setup):
     L = ctrl.run(1.0).arrays()
     f_stage = stage.threshold * stage.grip.hold
     assert L["f_d"][0] == pytest.approx(0.0, abs=1e-9)            # ramp from zero
-    ramp = L["t"] < ctrl.grasp_ramp
+    ramp = L["t"] < ctrl.config.grasp_ramp
     assert np.all(np.diff(L["f_d"][ramp]) >= -1e-9)
     assert L["f_d"][-1] == pytest.approx(f_stage, rel=1e-6)
     late = L["t"] > 0.7
@@ -48,9 +69,8 @@ def test_target_velocity_carries_the_offset_rate(carry_setup):
         return orig(pose, velocity)
 
     stack.pose.set_target = spy
-    R = None
     ctrl.run(0.3)
-    R = ctrl._rotation
+    R = ctrl.pipeline["sense"].rotation
     assert np.linalg.norm(ctrl.admittance.rate) > 0        # still closing in at 0.3 s
     np.testing.assert_allclose(seen[-1], R @ ctrl.admittance.rate, atol=1e-12)
 
@@ -74,7 +94,7 @@ def test_the_sag_integral_is_harder_while_an_obstacle_moves_the_arm(carry_setup)
 
     stack.pose.set_target, stack.step = spy, step
     L = ctrl.run(0.3).arrays()
-    R = ctrl._rotation
+    R = ctrl.pipeline["sense"].rotation
     sag = seen[-1] - R @ ctrl.admittance.rate         # the stage holds its start: x_d' = 0
     err = L["x_d"][-1] + L["offset"][-1] - L["ee"][-1]
     assert np.linalg.norm(err) > 1e-5
@@ -106,6 +126,8 @@ def test_posture_reference_follows_the_arm_in_free_space(carry_setup):
 
 
 def test_bad_settings_are_clear_errors(carry_setup):
+    from wbc.errors import ConfigError
+
     world, stack, stage = carry_setup()
     for kw, word in ((dict(grasp_gain=0.0), "grasp_gain"), (dict(grasp_ramp=-1.0), "grasp_ramp"),
                      (dict(posture_reference="elsewhere"), "posture_reference"),
@@ -113,8 +135,19 @@ def test_bad_settings_are_clear_errors(carry_setup):
                      (dict(grasp_release=-0.1), "grasp_release"),
                      (dict(posture_release=-1.0), "posture_release"),
                      (dict(avoid_sag_gain=-1.0), "avoid_sag_gain")):
-        with pytest.raises(ValueError, match=word):
+        with pytest.raises(ConfigError, match=f"field '{word}'") as exc:
             _controller(world, stack, stage, **kw)
+        assert exc.value.value == next(iter(kw.values()))
+    # the stack's tasks are found by the names in the settings
+    with pytest.raises(ConfigError,
+                       match="field 'pose_task'.*its tasks: pose, repulsion, posture.*'hand'"):
+        _controller(world, stack, stage, pose_task="hand")
+    with pytest.raises(ConfigError, match="field 'posture_task'.*got 'recovery'"):
+        _controller(world, stack, stage, posture_task="recovery")
+    _controller(world, stack, stage, posture_task="recovery", posture_reference="model")
+    with pytest.raises(TypeError, match="speed_scale"):
+        _controller(world, stack, stage, obstacles=type("NoScale", (), {
+            "pairs": lambda self, t, q: ()})())
 
 
 def test_padded_obstacles_shrink_every_distance():
@@ -163,19 +196,18 @@ def test_posture_reference_is_released_smoothly_when_the_obstacle_goes(carry_set
     stack.robot.update(world.robot.joint_state().q)
     post = next(wt.task for lv in stack.levels for wt in lv
                 if type(wt.task).__name__ == "PostureTask")
-    ctrl = _controller(world, stack, stage, posture_release=release,
-                       obstacles=None)
-    ctrl.obstacles = _elbow_source(stack, until=0.3)
     gaps, refs = [], []
 
-    def on_tick(k, n):
-        if k == 20:                        # obstacle near: make the held reference differ
+    def on_tick(ctrl, tick):
+        if tick.k == 20:                   # obstacle near: make the held reference differ
             post.reference = post.reference + 0.05
         q = ctrl.log.q[-1]
         refs.append(post.reference.copy())
         gaps.append(float(np.max(np.abs(post.reference - q[post.index]))))
 
-    L = ctrl.run(0.5, on_tick=on_tick).arrays()
+    ctrl = _controller(world, stack, stage, posture_release=release,
+                       obstacles=_elbow_source(stack, until=0.3), observers=[EachTick(on_tick)])
+    L = ctrl.run(0.5).arrays()
     free = np.flatnonzero(L["beta"] >= 1.0)
     first = free[free > 20][0]             # the first tick with the obstacle gone
     assert np.all(L["beta"][1:first] < 1.0)
@@ -200,7 +232,6 @@ def test_a_hold_still_tick_is_reported_to_the_limits(carry_setup):
     world, stack, stage = carry_setup()
     acc = JointAccelerationLimit(stack.robot, 4.0)
     stack.limits.append(acc)
-    ctrl = _controller(world, stack, stage)
 
     class Stale:
         speed_scale = 0.0
@@ -208,7 +239,159 @@ def test_a_hold_still_tick_is_reported_to_the_limits(carry_setup):
         def pairs(self, t, q):
             return ()
 
-    ctrl.obstacles = Stale()
+    ctrl = _controller(world, stack, stage, obstacles=Stale())
     acc.command_sent(np.full(stack.robot.nv, 0.3))
     ctrl.run(0.03)
     np.testing.assert_array_equal(acc.previous, 0.0)
+
+
+# --------------------------------------------- the controller on a kinematic robot
+class KinematicRobot:
+    """A robot that is where it was commanded (q <- θ_d), with a steady 6 N F/T
+    sample every 0.02 s; no world."""
+
+    def __init__(self, model) -> None:
+        from wbc.interface import JointState, WrenchSample
+
+        self._js, self._ws = JointState, WrenchSample
+        self.joint_names = tuple(model.joint_names)
+        self.ft_frame = "right_gripper"
+        self.q = model.q_ref.copy()
+        self.t = 0.0
+        self.sent = []
+        self.clock = self
+
+    def now(self):
+        return self.t
+
+    def sleep_until(self, t):
+        self.t = t
+
+    def joint_state(self):
+        return self._js(self.t, self.q.copy(), np.zeros_like(self.q), self.joint_names)
+
+    def wrench(self):
+        k = int(self.t / 0.02 + 1e-9)
+        return self._ws(0.02 * k, k, np.array([0.0, 0.0, -6.0]), np.zeros(3), self.ft_frame)
+
+    def depth_frame(self):
+        return None
+
+    def command(self, q, dq=None):
+        self.sent.append(np.array(q))
+        self.q = np.array(q, dtype=float)
+
+
+class Events:
+    """An observer writing down what it is told."""
+
+    def __init__(self) -> None:
+        self.events = []
+
+    def run_started(self, ctrl, n):
+        self.events.append(("start", n))
+
+    def tick_done(self, ctrl, tick):
+        assert ctrl.log.t[-1] == tick.t          # told after the tick's row is logged
+        self.events.append(("tick", tick.k))
+
+    def run_ended(self, ctrl):
+        self.events.append(("end", len(ctrl.log.t)))
+
+
+@pytest.fixture()
+def kinematic(root):
+    """``make(**settings) -> (robot, controller, teacher stage)`` on the paper's stack."""
+    from wbc.control.admittance import AdmittanceController
+    from wbc.stack import load_stack
+    from wbc.transport.loop import CarryController
+    from wbc.transport.teach import TeacherStage, TeacherStyle
+
+    def make(**settings):
+        stack = load_stack(root / "tasks" / "avoid.yaml")
+        robot = KinematicRobot(stack.robot)
+        stack.robot.update(robot.q)
+        stage = TeacherStage(stack.robot.ee_pose().translation.copy(), np.array([0.0, 0.2, 0.0]),
+                             2.0, 5.0, TeacherStyle(1.0, 0.0, np.zeros(3), 1.0))
+        ctrl = CarryController(robot, stack, stage, settings,
+                               admittance=AdmittanceController())
+        return robot, ctrl, stage
+
+    return make
+
+
+def test_observers_are_told_of_each_run_and_tick_and_nothing_is_wrapped(kinematic):
+    from wbc.transport.loop import CarryController
+
+    robot, ctrl, _ = kinematic()
+    obs = ctrl.observe(Events())
+    assert ctrl.pipeline.names == ("sense", "obstacles", "targets", "force", "stack", "command",
+                                   "log")
+    ctrl.run(0.05)
+    ctrl.run(0.02)
+    assert obs.events == [("start", 5), *[("tick", k) for k in range(5)], ("end", 5),
+                          ("start", 2), ("tick", 0), ("tick", 1), ("end", 7)]
+    assert len(robot.sent) == 7 and ctrl.log.t[-1] == pytest.approx(0.06)
+    assert "run" not in ctrl.__dict__ and CarryController.run.__qualname__ == "CarryController.run"
+    with pytest.raises(TypeError, match="not a LoopObserver"):
+        ctrl.observe(lambda ctrl, tick: None)
+
+
+def test_a_stage_inserted_by_name_sees_and_changes_what_the_later_stages_use(kinematic):
+    """A stage after ``obstacles`` halves the pace: the stage's phase advances at
+    dt/2 a tick; one before ``stack`` asks for a hold: the arm is held at θ_c."""
+    robot, ctrl, stage = kinematic(start_time=0.0)
+    seen = []
+
+    class Slow:
+        name = "slow"
+
+        def __call__(self, tick):
+            seen.append(len(tick.pairs) == 0 and tick.pace == 1.0 and tick.sample is None)
+            tick.pace *= 0.5
+
+    class Hold:
+        name = "hold"
+
+        def __call__(self, tick):
+            if tick.k >= 3:
+                tick.hold = "a test"
+
+    ctrl.pipeline.insert(Slow(), after="obstacles")
+    ctrl.pipeline.insert(Hold(), before="stack")
+    t0 = stage.t
+    ctrl.run(0.05)
+    assert all(seen) and len(seen) == 5
+    assert stage.t - t0 == pytest.approx(5 * 0.5 * ctrl.dt)
+    q_cmd = np.array(ctrl.log.q_cmd)
+    assert np.abs(q_cmd[2] - q_cmd[1]).max() > 0              # moving before the hold
+    np.testing.assert_array_equal(q_cmd[3], q_cmd[2])          # held at θ_c
+    np.testing.assert_array_equal(q_cmd[4], q_cmd[2])
+
+
+def test_a_stage_that_stops_the_run_leaves_the_arm_at_the_measured_joints(kinematic):
+    robot, ctrl, _ = kinematic()
+    obs = ctrl.observe(Events())
+
+    class Stop:
+        name = "stop"
+
+        def __call__(self, tick):
+            if tick.k == 3:
+                tick.say("stopping")
+                tick.stop = "a test stop"
+
+    ctrl.pipeline.insert(Stop(), after="force")
+    q_before = None
+
+    def remember(ctrl_, tick):
+        nonlocal q_before
+        q_before = robot.q.copy()
+
+    ctrl.observe(EachTick(remember))
+    log = ctrl.run(0.1)
+    assert log.stopped == "a test stop" and len(log.t) == 3
+    assert log.messages[-1] == "t=0.03: stopping"
+    assert len(robot.sent) == 4                          # 3 ticks, then the safe stop
+    np.testing.assert_array_equal(robot.sent[-1], q_before)   # the joints it measured
+    assert obs.events[-1] == ("end", 3) and ("tick", 3) not in obs.events

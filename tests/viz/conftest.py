@@ -28,6 +28,7 @@ def make_carry(perception: bool = False, obstacles: bool = True):
     """A carry in the default world without teaching (the teacher's stage drives
     the EE), force control on, the forearm coming at the elbow at 4 s; returns
     ``(world, controller)``."""
+    from wbc.config.carry import TEACHING_SAG_GAIN, CarryConfig
     from wbc.control.admittance import AdmittanceController, AdmittanceGains
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
@@ -54,9 +55,10 @@ def make_carry(perception: bool = False, obstacles: bool = True):
                                               ROOT / "tasks" / "perception.yaml")
     else:
         source = TruthObstacles(world.truth)
-    ctrl = CarryController(world.robot, stack, stage, obstacles=source,
-                           admittance=AdmittanceController(AdmittanceGains()),
-                           start_time=sc.carry.start_time)
+    cfg = CarryConfig(start_time=sc.carry.start_time, sag_gain=TEACHING_SAG_GAIN,
+                      avoid_sag_gain=0.0)          # the teacher's settings, for its stage
+    ctrl = CarryController(world.robot, stack, stage, cfg, obstacles=source,
+                           admittance=AdmittanceController(AdmittanceGains()))
     return world, ctrl
 
 
@@ -68,7 +70,8 @@ def recording(drawing, tmp_path_factory):
 
     world, ctrl = make_carry()
     rec = Recorder(drawing, title="test carry")
-    ctrl.run(6.0, on_tick=Watch([rec]).attach(ctrl, world, label="test carry", kind="carry"))
+    Watch([rec]).attach(ctrl, world, label="test carry", kind="carry")
+    ctrl.run(6.0)
     world.close()
     path = rec.save(tmp_path_factory.mktemp("replay") / "carry.html")
     return rec, path

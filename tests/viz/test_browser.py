@@ -30,7 +30,8 @@ def test_the_live_page_draws_the_robot(chromium, robot_model, tmp_path):
     view = LiveView(robot_model)
     try:
         world, ctrl = make_carry()
-        ctrl.run(4.5, on_tick=Watch([view]).attach(ctrl, world))   # the forearm is near
+        Watch([view]).attach(ctrl, world)
+        ctrl.run(4.5)                      # the forearm is near
         world.close()
         assert view.flush(timeout=20.0) and view.error is None
         stats = _shot(view.url, tmp_path / "live.png")

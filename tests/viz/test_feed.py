@@ -31,7 +31,8 @@ def test_a_snapshot_holds_the_log_the_source_and_the_truth():
     sink = Sink()
     ticks = []
     watch = Watch([sink], label="obstacle", progress=lambda label, k, n: ticks.append((k, n)))
-    ctrl.run(4.5, on_tick=watch.attach(ctrl, world, kind="carry"))
+    watch.attach(ctrl, world, kind="carry")
+    ctrl.run(4.5)
     info = sink.runs[0]
     assert info.label == "obstacle, partner 1" and info.kind == "carry"
     names = {b.name for b in info.bodies}
@@ -53,36 +54,27 @@ def test_a_snapshot_holds_the_log_the_source_and_the_truth():
     world.close()
 
 
-def test_hooked_feeds_controllers_built_elsewhere():
+def test_attach_makes_the_feed_an_observer_and_wraps_nothing():
     from wbc.transport.loop import CarryController
 
     orig = CarryController.run
-    sink = Sink()
-    with Watch([sink], label="x").hooked():
-        world, ctrl = make_carry(obstacles=False)          # built inside the block
-        ctrl.run(1.0)
-        world.close()
-    assert CarryController.run is orig                     # the patch is undone
-    assert len(sink.runs) == 1 and sink.snaps
-    assert "obstacle/forearm" not in {b.name for b in sink.runs[0].bodies}
-    assert sink.snaps[-1].bodies                           # its world was found
-
-
-def test_hook_feeds_one_run_once_even_when_its_tick_is_passed_on():
     world, ctrl = make_carry(obstacles=False)
     sink = Sink(every=1)
-    watch = Watch([sink])
-    tick = watch.hook(ctrl, world)
-    ctrl.run(0.5, on_tick=tick)            # a caller that also passes the returned tick on
-    assert len(sink.snaps) == 50
-    assert "run" not in ctrl.__dict__      # the per-instance wrapper removed itself
+    feed = Watch([sink]).attach(ctrl, world)
+    assert ctrl.observers == [feed]
+    assert CarryController.run is orig and "run" not in ctrl.__dict__   # nothing wrapped
+    ctrl.run(0.5)
+    assert len(sink.runs) == 1 and len(sink.snaps) == 50    # each tick once
+    assert [s.t for s in sink.snaps] == ctrl.log.t
     world.close()
     # the convention of experiments.carry(hook=...): called, then ctrl.run(duration)
     world, ctrl = make_carry(obstacles=False)
     sink = Sink(every=1)
-    Watch([sink]).hook(ctrl, world)
+    hook = Watch([sink]).attach
+    hook(ctrl, world)
     ctrl.run(0.3)
-    assert len(sink.snaps) == 30 and sink.snaps[-1].bodies
+    assert len(sink.snaps) == 30 and sink.snaps[-1].bodies              # its world's
+    assert "obstacle/forearm" not in {b.name for b in sink.runs[0].bodies}
     world.close()
 
 
@@ -104,7 +96,8 @@ def test_world_bodies_and_the_planned_path_of_a_stage():
 def test_a_perception_source_gives_the_cloud_and_the_obstacle_voxels():
     world, ctrl = make_carry(perception=True)
     sink = Sink(every=25)
-    ctrl.run(4.5, on_tick=Watch([sink]).attach(ctrl, world))
+    Watch([sink]).attach(ctrl, world)
+    ctrl.run(4.5)
     s = sink.snaps[-1]
     assert s.cloud is not None and s.cloud.shape[1] == 3 and len(s.cloud) > 1000
     assert s.cloud_seq >= 0
@@ -117,6 +110,7 @@ def test_realtime_paces_the_simulation_to_the_wall_clock():
 
     world, ctrl = make_carry(obstacles=False)
     t0 = time.perf_counter()
-    ctrl.run(1.0, on_tick=Watch([], realtime=True).attach(ctrl, world))
+    Watch([], realtime=True).attach(ctrl, world)
+    ctrl.run(1.0)
     assert time.perf_counter() - t0 >= 0.95
     world.close()

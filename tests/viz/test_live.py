@@ -10,6 +10,7 @@ import time
 import pytest
 
 from tests.viz.conftest import make_carry
+from wbc.transport.loop import Observer
 from wbc.viz.feed import Watch
 from wbc.viz.live import LiveView
 from wbc.viz.server import ViewerError
@@ -34,7 +35,8 @@ def _scene_paths(view) -> str:
 def test_the_live_view_draws_a_carry(view):
     assert view.url.startswith("http://127.0.0.1:")
     world, ctrl = make_carry()
-    ctrl.run(3.0, on_tick=Watch([view]).attach(ctrl, world))
+    Watch([view]).attach(ctrl, world)
+    ctrl.run(3.0)
     world.close()
     assert view.flush(timeout=20.0)
     assert view.error is None
@@ -49,16 +51,21 @@ def test_a_frozen_server_never_makes_the_loop_wait(robot_model):
         assert view.flush(timeout=20.0)                # the drawer is up
         os.kill(view.server.proc.pid, signal.SIGSTOP)  # the server stops answering
         world, ctrl = make_carry()
-        feed = Watch([view]).attach(ctrl, world)
+        feed = Watch([view]).feed(ctrl, world)
         costs = []
 
-        def tick(k: int, n: int) -> None:
-            t0 = time.perf_counter()
-            feed(k, n)
-            costs.append(time.perf_counter() - t0)
+        class Timed(Observer):                   # the feed, timed
+            def run_started(self, ctrl, n: int) -> None:
+                feed.run_started(ctrl, n)
 
+            def tick_done(self, ctrl, tick) -> None:
+                t0 = time.perf_counter()
+                feed.tick_done(ctrl, tick)
+                costs.append(time.perf_counter() - t0)
+
+        ctrl.observe(Timed())
         t0 = time.perf_counter()
-        ctrl.run(3.0, on_tick=tick)
+        ctrl.run(3.0)
         wall = time.perf_counter() - t0
         world.close()
         assert view.frames_sent > 5              # it kept handing frames over
@@ -83,7 +90,8 @@ def test_the_view_can_draw_from_a_thread(drawing):
     view = LiveView(drawing, process=False)
     try:
         world, ctrl = make_carry(obstacles=False)
-        ctrl.run(1.5, on_tick=Watch([view]).attach(ctrl, world))
+        Watch([view]).attach(ctrl, world)
+        ctrl.run(1.5)
         world.close()
         assert view.flush(timeout=20.0)
         assert view.error is None and view.frames_shown >= 1

@@ -34,20 +34,6 @@ ROOT = Path(__file__).resolve().parents[2]
 #: the carry's stack: the paper's, with the carry's repulsion (its own ``L_max`` and
 #: ``v_max``) and a joint acceleration limit (docs/transport.md, "The avoidance")
 CARRY_STACK = ROOT / "tasks" / "carry.yaml"
-#: the carry controller's integral gain on the EE position error (1/s, on top of the
-#: stack's K_e = 5; ``CarryController.sag_gain``, 5 by default and in the teaching):
-#: the load the servos give way to changes as the avoidance and the partner move the
-#: arm; at 5 1/s the EE trailed that change by 4.5-5.5 mm (obstacle, partners 2 and
-#: 4), at 10 1/s by 3.6-4.6 mm, and force-control's worst error fell from 1.95 to
-#: 1.52 N (docs/transport.md)
-CARRY_SAG_GAIN = 10.0
-#: ... and how much it rises while an obstacle moves the arm
-#: (``CarryController.avoid_sag_gain``, 1/s, times 1 - β): the avoidance's
-#: null-space motion changes the servos' load; partner 2's EE trailed it by 4.7 /
-#: 5.1 mm (obstacle / obstacle --perception, with the F/T sensor's 10 ms window),
-#: at 10 by 3.8 / 4.0 mm.  Not in free space: 15 1/s on every tick put
-#: generalize's partner 1 at 1.63 / 1.87 N (teachings 0 / 1; docs/transport.md)
-CARRY_AVOID_SAG_GAIN = 10.0
 #: the carry admittance's integral gain on the force error (``AdmittanceGains.K_i``,
 #: m/(N s^3)), from the lift cue on: as the box slides off its stand the admittance
 #: follows the partner's give at 20-40 mm/s, which (A14) alone pays for with a
@@ -112,6 +98,7 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
     ``hook(controller, world)`` is called before the carry starts (e.g. to
     attach a live view); ``stack``: the task stack YAML (default
     :data:`CARRY_STACK`, ``tasks/carry.yaml``)."""
+    from wbc.config.carry import CarryConfig
     from wbc.control.admittance import AdmittanceController, AdmittanceGains
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
@@ -148,18 +135,18 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
             # (pairs from beyond the repulsion's reach: no β jump when one comes in)
             source = TruthObstacles(world.truth, max(0.5, stack.repulsion.L_max + 0.1)
                                     if stack.repulsion is not None else 0.5)
-    ctrl = CarryController(world.robot, stack, stage,
+    # the loop's settings are the carry's (wbc/config/carry.py), from the scenario's cue
+    ctrl = CarryController(world.robot, stack, stage, CarryConfig(start_time=s.carry.start_time),
                            admittance=AdmittanceController(AdmittanceGains(
                                K_i=[0.0, 0.0, CARRY_FORCE_INTEGRAL])) if force_control else None,
-                           obstacles=source, start_time=s.carry.start_time,
-                           sag_gain=CARRY_SAG_GAIN, avoid_sag_gain=CARRY_AVOID_SAG_GAIN)
+                           obstacles=source)
     if hook is not None:
         hook(ctrl, world)
     log = ctrl.run(s.duration).arrays()
     run = CarryRun(seed, log, world.truth.history(), list(world.truth.events), s.carry.start_time,
                    s.carry.start_time + stage.duration + 0.5,
                    (model.limits.q_min, model.limits.q_max),
-                   stack.repulsion.L_min if stack.repulsion else 0.1, ctrl.grasp_ramp,
+                   stack.repulsion.L_min if stack.repulsion else 0.1, ctrl.config.grasp_ramp,
                    tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference),
                    world.truth.felt_slips)
     world.close()
@@ -344,7 +331,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     partners than four: ``--partners 1-16``).  ``hook(controller, world)``, if
     given, is called before every run of the controller (the four
     demonstrations, then each partner's carry), e.g. to attach a live view
-    (``wbc.viz.feed.Watch.hook``)."""
+    (``wbc.viz.feed.Watch.attach``)."""
     from wbc.errors import WbcError
 
     if name not in EXPERIMENTS:

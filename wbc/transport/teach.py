@@ -165,6 +165,7 @@ def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | N
     world)`` is called before each demonstration starts (e.g. to attach a live
     view); ``on_demo(i, n)`` after each.
     """
+    from wbc.config.carry import TEACHING_SAG_GAIN, CarryConfig
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
     from wbc.world.box import slip_threshold
@@ -188,8 +189,9 @@ def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | N
         threshold = slip_threshold(s.box.mass, s.box.friction)   # the teacher feels the box
         stage = TeacherStage(start, np.asarray(s.carry.displacement), s.carry.duration,
                              threshold, style, grip)
-        ctrl = CarryController(world.robot, stack, stage, admittance=AdmittanceController(),
-                               start_time=s.carry.start_time)
+        ctrl = CarryController(world.robot, stack, stage, CarryConfig(
+            start_time=s.carry.start_time, sag_gain=TEACHING_SAG_GAIN, avoid_sag_gain=0.0),
+            admittance=AdmittanceController())
         if hook is not None:
             hook(ctrl, world)
         T = s.carry.start_time + s.carry.duration * style.pace + max(style.delay, 0) + settle

@@ -5,19 +5,19 @@ into snapshots for its *sinks* (a :class:`~wbc.viz.live.LiveView`, a
 :class:`~wbc.viz.record.Recorder`, or anything with ``begin_run(info)``,
 ``wants(t)`` and ``show(snapshot)``):
 
-- :meth:`Watch.attach` ``(controller, world)`` describes the run to the sinks
-  and returns the ``on_tick(k, n)`` callback to pass to
-  ``CarryController.run``.  Each tick it asks the sinks whether they want a
-  snapshot (a clock comparison); only then does it read the controller's last
-  log row (target, offset, forces, β), the controller's obstacle source (the
-  pairs it used; a perception source's cloud and obstacle voxels) and, from the
-  simulator, the true joint angles and the poses of the box, the partner's
-  hands and the obstacles.  The controller never reads any of this: the view
-  may look at the simulator, the controller may not.
-- :meth:`Watch.hooked` does the same for code that builds its controllers
-  itself (``run_experiment``): while the ``with`` block runs, every
-  ``CarryController.run`` is fed to the sinks, its world found among the worlds
-  built inside the block.
+- :meth:`Watch.attach` ``(controller, world)`` makes a :class:`CarryFeed`, an
+  observer of the controller's runs (:class:`wbc.transport.loop.LoopObserver`),
+  and adds it to the controller (``controller.observe``).  When a run starts it
+  describes the run to the sinks; after each tick it asks the sinks whether
+  they want a snapshot (a clock comparison); only then does it read the
+  controller's last log row (target, offset, forces, β), the controller's
+  obstacle source (the pairs it used; a perception source's cloud and obstacle
+  voxels) and, from the simulator, the true joint angles and the poses of the
+  box, the partner's hands and the obstacles.  The controller never reads any
+  of this: the view may look at the simulator, the controller may not.
+- ``Watch.attach`` is also the ``hook(controller, world)`` that code building
+  its controllers itself calls before each run (``run_experiment``,
+  ``teach_carry``, ``run_demo``): nothing is wrapped or patched.
 
 ``realtime=True`` paces the simulation to the wall clock (so a person can
 watch it live); it is off by default, as the view never slows the loop.
@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import copy
 import time
-import weakref
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -119,14 +117,14 @@ def _pairs(src: Sequence[Any]) -> list[Pair]:
 
 
 class CarryFeed:
-    """Snapshots of one running carry (made by :meth:`Watch.attach`)."""
+    """Snapshots of one controller's runs, as its observer
+    (:class:`wbc.transport.loop.LoopObserver`; made by :meth:`Watch.feed`)."""
 
     def __init__(self, ctrl, world, sinks: Sequence[Sink], info: RunInfo,
                  realtime: bool = False,
                  progress: Callable[[str, int, int], None] | None = None) -> None:
         self.ctrl = ctrl
         self.progress = progress
-        self._last_k = -1
         self.world = world
         self.sinks = list(sinks)
         self.info = info
@@ -144,21 +142,18 @@ class CarryFeed:
             self._names = [b.name for b in info.bodies]
             pad = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, "ee_pad")
             self._pad_body = pad if pad >= 0 else None
-        for s in self.sinks:
-            s.begin_run(info)
 
-    def on_tick(self, k: int, n: int) -> None:
-        """The ``on_tick`` callback of ``CarryController.run`` (a repeated call for
-        the same tick is ignored)."""
-        if k == self._last_k:
-            return
-        self._last_k = k
+    def run_started(self, ctrl, n: int) -> None:
+        """Describe the run to the sinks."""
+        self._wall0 = None
+        for s in self.sinks:
+            s.begin_run(self.info)
+
+    def tick_done(self, ctrl, tick) -> None:
+        """Report progress; give the sinks that want one the tick's snapshot."""
         if self.progress is not None:
-            self.progress(self.info.label, k, n)
-        log = self.ctrl.log
-        if not log.t:
-            return
-        t = log.t[-1]
+            self.progress(self.info.label, tick.k, tick.n)
+        t = tick.t
         if self.realtime:
             self._pace(t)
         want = [s for s in self.sinks if s.wants(t)]
@@ -167,6 +162,9 @@ class CarryFeed:
         snap = self.snapshot(t)
         for s in want:
             s.show(snap)
+
+    def run_ended(self, ctrl) -> None:
+        return None
 
     def _pace(self, t: float) -> None:
         now = time.perf_counter()
@@ -239,9 +237,10 @@ class Watch:
         self.runs = 0
         self._teaching = 0
 
-    def attach(self, ctrl, world=None, label: str | None = None, kind: str | None = None
-               ) -> Callable[[int, int], None]:
-        """Describe ``ctrl``'s run to the sinks; return its ``on_tick`` callback.
+    def feed(self, ctrl, world=None, label: str | None = None, kind: str | None = None
+             ) -> CarryFeed:
+        """The observer that feeds ``ctrl``'s runs (in ``world``, if given) to the
+        sinks, not yet added to ``ctrl`` (:meth:`attach` adds it).
 
         ``kind``: ``carry`` or ``teaching`` (default: teaching when the stage is
         the teacher's)."""
@@ -263,62 +262,12 @@ class Watch:
                        L_min=float(getattr(rep, "L_min", 0.1)),
                        L_max=float(getattr(rep, "L_max", 0.3)))
         self.runs += 1
-        feed = CarryFeed(ctrl, world, self.sinks, info, realtime=self.realtime,
+        return CarryFeed(ctrl, world, self.sinks, info, realtime=self.realtime,
                          progress=self.progress)
-        return feed.on_tick
 
-    def hook(self, ctrl, world=None) -> Callable[[int, int], None]:
-        """A ``hook(controller, world)`` for code that calls one before a carry
-        starts: attaches, and makes this controller's next ``run`` feed the sinks
-        (also returns the ``on_tick`` callback, should the caller pass it on: a
-        tick fed twice is drawn once)."""
-        tick = self.attach(ctrl, world)
-        orig = ctrl.run
-
-        def run(duration, on_tick=None):
-            ctrl.__dict__.pop("run", None)          # once
-
-            def both(k: int, n: int) -> None:
-                if on_tick is not None:
-                    on_tick(k, n)
-                tick(k, n)
-
-            return orig(duration, both)
-
-        ctrl.run = run
-        return tick
-
-    @contextmanager
-    def hooked(self) -> Iterator[Watch]:
-        """Feed every ``CarryController.run`` inside the block (module docstring)."""
-        from wbc.transport.loop import CarryController
-        from wbc.world.world import World
-
-        worlds: list[weakref.ref] = []
-        orig_run, orig_init = CarryController.run, World.__init__
-        watch = self
-
-        def init(self, *args, **kwargs):
-            orig_init(self, *args, **kwargs)
-            worlds.append(weakref.ref(self))
-
-        def run(self, duration, on_tick=None):
-            world = next((w for w in (r() for r in reversed(worlds))
-                          if w is not None and w.robot is self.robot), None)
-            feed = watch.attach(self, world)
-
-            def tick(k: int, n: int) -> None:
-                if on_tick is not None:
-                    on_tick(k, n)
-                feed(k, n)
-
-            return orig_run(self, duration, tick)
-
-        run.__doc__ = orig_run.__doc__
-        CarryController.run = run
-        World.__init__ = init
-        try:
-            yield self
-        finally:
-            CarryController.run = orig_run
-            World.__init__ = orig_init
+    def attach(self, ctrl, world=None, label: str | None = None, kind: str | None = None
+               ) -> CarryFeed:
+        """Feed ``ctrl``'s runs to the sinks: :meth:`feed`, added to ``ctrl`` as an
+        observer; returns it.  This is the ``hook(controller, world)`` that
+        ``run_experiment``, ``teach_carry`` and ``run_demo`` call before each run."""
+        return ctrl.observe(self.feed(ctrl, world, label, kind))

@@ -1,0 +1,321 @@
+"""The stages of one carry tick (NOTES §2-§3), in the order the loop runs them.
+
+Each stage reads the :class:`~wbc.transport.tick.Tick` fields of the stages
+before it and writes its own (:class:`wbc.transport.pipeline.Pipeline` runs
+them; :class:`wbc.transport.loop.CarryController` wires them):
+
+1. :class:`Sense` (``"sense"``): the joints, the integration base θ_c, the EE
+   position, the latest F/T sample;
+2. :class:`Obstacles` (``"obstacles"``): the closest robot-obstacle pairs and
+   the pace the source allows (a stale camera slows the carry, at worst holds
+   the arm still).  It comes before the targets because the stage's phase
+   advances at that pace this tick;
+3. :class:`Targets` (``"targets"``): the stage primitive's sample: the DMP
+   target (position, velocity) and the expected squeeze, ramped in at the grasp;
+4. :class:`Force` (``"force"``): the admittance (A14-A15) on the squeeze axis:
+   the offset Δx of the EE target and its rate Δx'; a silent sensor holds the
+   arm, then ends the run;
+5. :class:`Solve` (``"stack"``): the EE target ``x^_d = x_d + Δx`` with the
+   feed-forward ``x_d' + Δx'`` and the sag integral, the posture reference
+   (:mod:`wbc.transport.posture`), and the stack's command (or the hold);
+6. :class:`Send` (``"command"``): ``θ_d`` and ``q'`` to the robot;
+7. :class:`Record` (``"log"``): the tick's row of the :class:`ControlLog`.
+
+The loop's own docstring (:mod:`wbc.transport.loop`) says why each piece is
+there, with the measurements.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.control.admittance import AdmittanceController, ForceStatus
+from wbc.interface import ObstacleSource, RobotInterface
+from wbc.profiles import min_jerk
+from wbc.robot.model import RobotModel
+from wbc.stack import Stack
+from wbc.transport.posture import PosturePolicy, PostureReference
+from wbc.transport.tick import ControlLog, Tick
+
+
+class CarryStage(Protocol):
+    """The stage primitive the loop follows (a Carry stage,
+    :class:`wbc.learning.stage.StagePrimitive`, or the teacher's hand)."""
+
+    #: the force DMP (None: not a Carry stage)
+    force: Any
+
+    def step(self, dt: float) -> Any:
+        """Advance the phase by ``dt`` s; the targets
+        (:class:`wbc.learning.stage.StageSample`: ``position`` m and ``velocity``
+        m/s in the world, ``force`` N)."""
+        ...
+
+
+class Sense:
+    """``"sense"``: read the robot.
+
+    Writes ``q`` (the measured joints), ``ee`` (the EE position from the
+    controller's model at ``q``), ``R`` (the EE orientation at the first tick,
+    held through the carry: the paper keeps it constant), ``wrench`` (the latest
+    F/T sample) and ``q_base``, θ_c: the previous command (``integrate="command"``),
+    pulled back to the measured joints when they differ by more than ``resync``
+    rad (the arm blocked or pushed: no wind-up), or the measured joints
+    (``integrate="measured"``, the literal (A30), and the first tick).
+    """
+
+    name = "sense"
+
+    def __init__(self, robot: RobotInterface, model: RobotModel, integrate: str = "command",
+                 resync: float = 0.1) -> None:
+        self.robot = robot
+        self.model = model
+        self.integrate = integrate
+        self.resync = float(resync)
+        #: the EE orientation held through the carry (world, 3x3), from the first tick
+        self.rotation: np.ndarray | None = None
+
+    def __call__(self, tick: Tick) -> None:
+        q = self.robot.joint_state().q
+        prev = tick.q_prev
+        if prev is None or self.integrate == "measured":
+            tick.q_base = q.copy()
+        elif np.abs(prev - q).max() > self.resync:
+            tick.say(f"reference re-synchronised to the measured joints (off by "
+                     f"{np.abs(prev - q).max():.3f} rad)")
+            tick.q_base = q.copy()
+        else:
+            tick.q_base = prev
+        tick.q = q
+        model = self.model
+        model.update(q)
+        tick.ee = model.ee_pose().translation.copy()
+        if self.rotation is None:
+            self.rotation = model.ee_pose().rotation.copy()
+        tick.R = self.rotation
+        tick.wrench = self.robot.wrench()
+
+
+class Obstacles:
+    """``"obstacles"``: the closest pairs from the obstacle source at the
+    measured joints, and its ``speed_scale`` as the tick's ``pace``; at pace 0
+    (a camera silent too long, or no frame yet) the arm is held still."""
+
+    name = "obstacles"
+
+    def __init__(self, source: ObstacleSource) -> None:
+        self.source = source
+
+    def __call__(self, tick: Tick) -> None:
+        tick.pairs = self.source.pairs(tick.t, tick.q)
+        tick.pace = float(self.source.speed_scale)
+        if tick.pace <= 0.0:
+            tick.hold = "the obstacle source sees nothing fresh"
+
+
+class Targets:
+    """``"targets"``: the stage primitive's sample.
+
+    Before ``start_time`` (s, the lift cue) the stage holds its start (the grasp:
+    its first sample, taken when this stage is made); after, its phase advances
+    by ``pace dt`` a tick, and at pace 0 the last sample is held.  The expected
+    squeeze ``f_d`` (N) is ramped in from zero over the first ``grasp_ramp`` s of
+    the run (minimum jerk), so the pad squeezes in instead of striking the box.
+    """
+
+    name = "targets"
+
+    def __init__(self, stage: CarryStage, dt: float, start_time: float = 1.0,
+                 grasp_ramp: float = 0.5) -> None:
+        self.stage = stage
+        self.dt = float(dt)
+        self.start_time = float(start_time)
+        self.grasp_ramp = float(grasp_ramp)
+        self.start = stage.step(0.0)         # the stage's start sample, held until the cue
+        self.last = self.start
+
+    def __call__(self, tick: Tick) -> None:
+        if tick.t < self.start_time:
+            sample, moving = self.start, False
+        elif tick.pace <= 0.0:
+            sample, moving = self.last, False
+        else:
+            self.last = sample = self.stage.step(self.dt * tick.pace)
+            moving = True
+        tick.sample, tick.moving = sample, moving
+        f_d = float(sample.force)
+        if self.grasp_ramp > 0 and tick.t - tick.t0 < self.grasp_ramp:
+            f_d *= min_jerk((tick.t - tick.t0) / self.grasp_ramp)
+        tick.f_d = f_d
+
+
+class Force:
+    """``"force"``: the admittance controller (A14-A15) on the squeeze axis.
+
+    Feeds it the latest F/T sample (the force the robot exerts on the box, in
+    the sensor frame) and steps it towards ``(0, 0, f_d)``: ``offset`` is its
+    Δx and ``offset_rate`` its Δx' in the world (the force frame turned by
+    ``R``).  Before the cue its force gain is scaled by ``grasp_gain`` and its
+    integral is off (the box rests on its support, held there by friction: the
+    stiffest thing the arm pushes against, where the carry's gain rings at
+    10-12 Hz); the scale returns to 1 over ``grasp_release`` s after the cue
+    (minimum jerk).  A stale sensor holds the arm; a silent one past the
+    controller's ``stop_after`` ends the run.  Without an admittance controller
+    (position control) the offset stays zero and ``force_status`` is ``"off"``.
+    """
+
+    name = "force"
+
+    def __init__(self, admittance: AdmittanceController | None, dt: float,
+                 start_time: float = 1.0, grasp_gain: float = 0.5,
+                 grasp_release: float = 0.5) -> None:
+        self.admittance = admittance
+        self.dt = float(dt)
+        self.start_time = float(start_time)
+        self.grasp_gain = float(grasp_gain)
+        self.grasp_release = float(grasp_release)
+
+    def gain_scale(self, t: float) -> float:
+        """The admittance's force-gain scale at ``t`` (s)."""
+        g = self.grasp_gain
+        return g + (1.0 - g) * (min_jerk((t - self.start_time) / self.grasp_release)
+                                if self.grasp_release > 0 else float(t >= self.start_time))
+
+    def __call__(self, tick: Tick) -> None:
+        ws, adm, t = tick.wrench, self.admittance, tick.t
+        if ws is not None:
+            tick.f_meas = ws.squeeze
+        if adm is None:
+            return
+        if ws is not None:
+            adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
+        off = adm.step(t, self.dt, np.array([0.0, 0.0, tick.f_d]), self.gain_scale(t),
+                       integrate=t >= self.start_time)        # no integral on the stand
+        R = tick.R
+        tick.offset = R @ off
+        tick.offset_n = float(off[2])
+        tick.offset_rate = R @ adm.rate
+        tick.force_status = adm.status.value
+        if adm.force is not None:
+            tick.f_meas = float(adm.force[2])
+        if adm.status is ForceStatus.STOP:
+            tick.stop = f"force sensor silent for {adm.stop_after} s at t = {t:.2f} s"
+        elif adm.status is ForceStatus.STALE:
+            tick.hold = "the force sensor is stale"
+
+
+class Solve:
+    """``"stack"``: the EE target, the posture reference and the stack's command.
+
+    The pose task is given ``x^_d = x_d + Δx`` at the held orientation, with the
+    feed-forward velocity ``pace x_d' + Δx'`` (A17 with the offset: the arm
+    follows the offset without the pose task's ``1/K_e`` lag) plus, when the
+    command is integrated (``integrate="command"``), the sag integral
+    ``(sag_gain + avoid_sag_gain (1 - β)) (x^_d - x)`` on the EE position error
+    (β of the last tick).  On a hold tick the command is θ_c with zero velocity
+    (also reported to the limits as the command sent); otherwise the posture
+    policy sets the posture reference and the stack is solved at the measured
+    joints, integrated from θ_c (an unsolved tick holds position and says why).
+    """
+
+    name = "stack"
+
+    def __init__(self, stack: Stack, pose: Any, posture: PosturePolicy,
+                 posture_ref: PostureReference | None, integrate: str = "command",
+                 sag_gain: float = 5.0, avoid_sag_gain: float = 0.0) -> None:
+        self.stack = stack
+        self.pose = pose
+        self.posture = posture
+        self.posture_ref = posture_ref
+        self.integrate = integrate
+        self.sag_gain = float(sag_gain)
+        self.avoid_sag_gain = float(avoid_sag_gain)
+
+    def sag(self) -> float:
+        """The sag integral's gain this tick (1/s): higher while an obstacle moves
+        the arm (β of the last tick)."""
+        return self.sag_gain + self.avoid_sag_gain * (1.0 - self.stack.last_beta)
+
+    def target_velocity(self, tick: Tick) -> np.ndarray:
+        """The pose task's feed-forward velocity (6, m/s and rad/s, world)."""
+        sample = tick.sample
+        vel = np.zeros(6)
+        if tick.moving:
+            vel[:3] = np.asarray(sample.velocity) * tick.pace
+        vel[:3] += tick.offset_rate                # x^_d' = x_d' + Δx' (A17 with the offset)
+        if self.integrate == "command":
+            vel[:3] += self.sag() * (np.asarray(sample.position) + tick.offset - tick.ee)
+        return vel
+
+    def __call__(self, tick: Tick) -> None:
+        stack = self.stack
+        self.pose.set_target(pin.SE3(tick.R, np.asarray(tick.sample.position)),
+                             self.target_velocity(tick))
+        self.pose.set_offset(tick.offset)
+        if tick.hold is not None:
+            tick.q_cmd, tick.dq_cmd, tick.ok = tick.q_base.copy(), np.zeros_like(tick.q), True
+            tick.beta = stack.last_beta
+            for lim in stack.limits:      # (the acceleration limit's previous command)
+                lim.command_sent(tick.dq_cmd)
+            return
+        if self.posture_ref is not None:
+            free = stack.last_beta >= 1.0     # no obstacle within L_max last tick
+            self.posture.update(tick.k, tick.q, free, self.posture_ref)
+        cmd = stack.step(tick.q, tick.pairs, q_ref=tick.q_base)
+        tick.q_cmd, tick.dq_cmd, tick.ok, tick.beta = cmd.q_target, cmd.q_dot, cmd.ok, cmd.beta
+        if not cmd.ok:
+            tick.say(cmd.message)
+
+
+class Send:
+    """``"command"``: send ``θ_d`` with ``q'`` as velocity feed-forward; what was
+    sent is the next tick's θ_c (``integrate="command"``)."""
+
+    name = "command"
+
+    def __init__(self, robot: RobotInterface) -> None:
+        self.robot = robot
+
+    def __call__(self, tick: Tick) -> None:
+        self.robot.command(tick.q_cmd, tick.dq_cmd)
+        tick.q_sent = np.asarray(tick.q_cmd, dtype=float).copy()
+
+    def stop(self, tick: Tick) -> None:
+        """The safe stop: hold the measured joints."""
+        self.robot.command(tick.q)
+
+
+class Record:
+    """``"log"``: the tick's row of the :class:`ControlLog`, and its messages."""
+
+    name = "log"
+
+    def __init__(self, log: ControlLog) -> None:
+        self.log = log
+
+    def __call__(self, tick: Tick) -> None:
+        log, ws = self.log, tick.wrench
+        log.messages.extend(tick.messages)
+        log.t.append(tick.t)
+        log.q.append(tick.q.copy())
+        log.q_cmd.append(tick.q_cmd)
+        log.ee.append(tick.ee)
+        log.x_d.append(np.asarray(tick.sample.position, dtype=float).copy())
+        log.offset.append(tick.offset)
+        log.offset_n.append(tick.offset_n)
+        log.f_d.append(tick.f_d)
+        log.f_meas.append(tick.f_meas)
+        log.f_raw.append(ws.squeeze if ws is not None else float("nan"))
+        log.f_t.append(ws.t if ws is not None else float("nan"))
+        log.beta.append(tick.beta)
+        log.min_dist.append(min((p.distance for p in tick.pairs), default=float("inf")))
+        log.ok.append(tick.ok)
+        log.force_status.append(tick.force_status)
+
+    def stopped(self, tick: Tick) -> None:
+        """The run ended early at ``tick``: why, and the tick's messages (no row)."""
+        self.log.messages.extend(tick.messages)
+        self.log.stopped = tick.stop
