@@ -32,6 +32,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from wbc.transport.tick import Tick
 from wbc.viz.snapshot import BodySpec, Pair, RunInfo, Snapshot
 
 #: the box is drawn translucent so the force arrow inside it shows
@@ -149,7 +150,7 @@ class CarryFeed:
         for s in self.sinks:
             s.begin_run(self.info)
 
-    def tick_done(self, ctrl, tick) -> None:
+    def tick_done(self, ctrl, tick: Tick) -> None:
         """Report progress; give the sinks that want one the tick's snapshot."""
         if self.progress is not None:
             self.progress(self.info.label, tick.k, tick.n)
