@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
+import math
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -192,18 +192,65 @@ def _end_live(live, rec, args: argparse.Namespace, interrupted: bool) -> None:
         live.close()
 
 
+# ------------------------------------------------------------- argument types
+def _seconds(text: str) -> float:
+    """A duration argument: a finite number of seconds > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    """A partner seed argument: an integer >= 0."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    """A count argument: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return v
+
+
+def _force_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true",
+                   help="replace the results of another run in --out (without it such a "
+                        "folder is refused); only the files wbc writes there are removed")
+
+
+def _failed_targets(summary: dict) -> list[str]:
+    """What the summary itself says went wrong: the box dropped or crushed."""
+    return [k for k in ("dropped", "crushed") if summary.get(k)]
+
+
 # --------------------------------------------------------------------------- run
 def _run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default="out/run",
+    p.add_argument("--out", default=None,
                    help="output folder: metrics.json, figures, demonstrations, the learned "
-                        "model (default: out/run)")
+                        "model (default: out/run, whose previous main-job results are "
+                        "replaced; another folder holding results needs --force)")
     p.add_argument("--scenario", default=None, metavar="FILE",
                    help="scenario YAML (default: scenarios/default.yaml)")
-    p.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--duration", type=_seconds, default=None, metavar="SECONDS",
                    help="seconds of simulated time for the carry (default: the scenario's)")
     p.add_argument("--stack", default=None, metavar="FILE",
                    help="task stack YAML: tasks/carry.yaml (default: the paper's with the carry's "
                         "repulsion and a joint acceleration limit) or tasks/avoid.yaml")
+    _force_arg(p)
     _view_args(p)
 
 
@@ -218,12 +265,15 @@ def _run_args(p: argparse.ArgumentParser) -> None:
 @arguments(_run_args)
 def _cmd_run(args: argparse.Namespace) -> int:
     from wbc.demo import run_demo
+    from wbc.outdir import open_results
 
-    if args.duration is not None and not args.duration > 0:
-        raise WbcError(f"--duration must be > 0 s (got {args.duration:g})")
-    with _seeing(args, "main job", args.scenario) as hook:
+    out = args.out or "out/run"
+    # the main job's own default folder holds its last results: replaced, not refused
+    force = args.force or args.out is None
+    with open_results(out, _command_line(args), force=force, label="wbc run"), \
+            _seeing(args, "main job", args.scenario) as hook:
         kw = {"duration": args.duration} if args.duration is not None else {}
-        return run_demo(out=args.out, scenario=args.scenario, stack=args.stack,
+        return run_demo(out=out, scenario=args.scenario, stack=args.stack,
                         progress=_stderr_is_tty(), hook=hook, **kw)
 
 
@@ -271,17 +321,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 # -------------------------------------------------------------------- experiment
 def _partner_list(spec: str) -> list[int]:
     """``1-16`` or ``1,3,7-9`` -> partner seeds (argparse reports a bad one)."""
-    seeds: list[int] = []
-    for part in spec.split(","):
-        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
-        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
-            raise argparse.ArgumentTypeError(
-                f"bad partner list {spec!r} at {part!r}: give seeds and ranges like 1-16 or "
-                "1,3,7-9")
-        a = int(m.group(1))
-        b = int(m.group(2)) if m.group(2) is not None else a
-        seeds += [s for s in range(a, b + 1) if s not in seeds]
-    return seeds
+    from wbc.config.sweep import parse_partners
+
+    try:
+        return parse_partners(spec)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _experiment_args(p: argparse.ArgumentParser) -> None:
@@ -292,7 +337,7 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (metrics.json, figures, the learned model)")
     who = p.add_mutually_exclusive_group()
-    who.add_argument("--seed", type=int, default=None,
+    who.add_argument("--seed", type=_seed, default=None,
                      help="one partner seed (default: the four partners of Fig. C1, seeds 1-4)")
     who.add_argument("--partners", type=_partner_list, default=None, metavar="LIST",
                      help="partner seeds, e.g. 1-16 or 1,3,7-9: the worst and the median "
@@ -301,6 +346,7 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
                    help="scenario YAML (default: scenarios/default.yaml)")
     p.add_argument("--perception", action="store_true",
                    help="obstacles from the depth camera instead of the world's ground truth")
+    _force_arg(p)
     _view_args(p)
 
 
@@ -326,7 +372,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         else:
             print(f"  {msg} ...", file=sys.stderr)
 
-    with _seeing(args, args.name, args.scenario) as hook:
+    from wbc.outdir import open_results
+
+    with open_results(args.out, _command_line(args), force=args.force,
+                      label="wbc experiment"), \
+            _seeing(args, args.name, args.scenario) as hook:
         res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
                              progress=say, hook=hook, partners=args.partners)
         w, med = res["worst"], res["median"]
@@ -341,14 +391,131 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         print(f"  metrics: {Path(args.out) / 'metrics.json'}")
         for f in res["figures"]:
             print(f"  figure:  {f}")
+    failed = _failed_targets(w)
+    if failed:
+        print(f"wbc experiment: target failed: the box was {' and '.join(failed)} "
+              "(see metrics.json, per partner)", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
+
+
+# ------------------------------------------------------------------------- sweep
+def _sweep_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", metavar="SWEEP.yaml",
+                   help="the sweep: experiments, partners, scenario variants (sweeps/*.yaml, "
+                        "docs/sweep.md)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder: runs.jsonl (a row per run, as it finishes), "
+                        "sweep.json, variants/, worst/, report.html")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the runs DIR already holds and run only the missing ones")
+    _force_arg(p)
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="join the Ray cluster there (`ray start --head` on one machine, "
+                        "`ray start --address HOST:PORT` on the others) instead of an "
+                        "embedded local Ray")
+    p.add_argument("--workers", type=_count, default=None, metavar="N",
+                   help="CPUs of the embedded local Ray (default: every core)")
+    p.add_argument("--worst", type=int, default=3, metavar="N",
+                   help="re-run each experiment's N worst runs for their figures (default 3; "
+                        "0: none)")
+
+
+@command("sweep", "run experiments x partners x scenario variants in parallel on Ray",
+         "wbc sweep sweeps/partners64.yaml --out out/p64\n"
+         "wbc sweep sweeps/partners64.yaml --out out/p64 --resume\n"
+         "wbc sweep my_sweep.yaml --out out/s --address 127.0.0.1:6379",
+         "Run every experiment of a sweep YAML with every partner seed in every scenario "
+         "variant (lists or ranges of scenario fields by dotted path: box.mass, "
+         "box.friction, partner.params.pace, obstacles[0].path[2].t ...), in parallel on "
+         "Ray: an embedded local Ray on every core, or an existing cluster with --address. "
+         "Each run's metrics are appended to DIR/runs.jsonl as it finishes; an interrupted "
+         "sweep keeps them and --resume runs only what is missing. Then the worst runs are "
+         "re-run for their figures and DIR/report.html gives each metric's distribution "
+         "(median, p95, worst). Exit 1 when a run dropped or crushed the box or failed.")
+@arguments(_sweep_args)
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from wbc.config.sweep import load_sweep
+    from wbc.outdir import open_results
+    from wbc.sweep.report import summary, write_sweep_report
+    from wbc.sweep.runner import run_sweep
+
+    if args.worst < 0:
+        raise WbcError(f"--worst must be >= 0 (got {args.worst})")
+    if args.resume and args.force:
+        raise WbcError("--resume keeps the runs in --out, --force removes them: give one")
+    if args.address and args.workers:
+        raise WbcError("--workers sizes the embedded local Ray; a cluster (--address) has "
+                       "the CPUs its nodes brought")
+    sweep = load_sweep(args.file)
+    n = len(sweep.runs())
+    with open_results(args.out, _command_line(args), force=args.force, resume=args.resume,
+                      label="wbc sweep") as out:
+        print(f"wbc sweep {sweep.config.name}: {len(sweep.config.experiments)} experiment(s) x "
+              f"{len(sweep.config.partners)} partner(s) x {len(sweep.variants)} variant(s) = "
+              f"{n} run(s) -> {out}", file=sys.stderr)
+        progress = _SweepProgress(n)
+        try:
+            res = run_sweep(sweep, out, resume=args.resume, address=args.address,
+                            workers=args.workers, worst=args.worst, on_row=progress)
+        finally:
+            progress.close()
+        page = write_sweep_report(out, mismatches=res.mismatches)
+    S = summary(res.rows, sweep.config.experiments)
+    print(f"wbc sweep {sweep.config.name}: {len(res.rows)} run(s) ({res.ran} now, "
+          f"{res.skipped} kept) in {res.seconds:.0f} s on {res.cpus:g} CPU(s)")
+    print(f"  {'experiment':15s} {'runs':>5s}  {'force err max (N) med/p95/worst':>32s}  "
+          f"{'EE dev (mm) worst':>17s}  {'drop/crush/coll':>15s}")
+    for e, d in S.items():
+        f = d["force_err_max_N"]
+        print(f"  {e:15s} {d['runs']:5d}  {f['median']:10.2f} {f['p95']:10.2f} "
+              f"{f['worst']:10.2f}  {d['ee_dev_max_m']['worst'] * 1e3:17.2f}  "
+              f"{d['dropped']:>5d}/{d['crushed']}/{d['collisions']}")
+    print(f"  rows:    {out / 'runs.jsonl'}")
+    print(f"  report:  {page}")
+    for m in res.mismatches:
+        print(f"wbc sweep: warning: not deterministic: {m}", file=sys.stderr)
+    bad = sum(d["dropped"] + d["crushed"] for d in S.values())
+    if res.failed or bad:
+        print(f"wbc sweep: target failed: {len(res.failed)} run(s) failed, {bad} dropped or "
+              "crushed the box (see the report)", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+class _SweepProgress:
+    """The sweep's progress on stderr: a tqdm bar on a terminal, else one line
+    per finished run."""
+
+    def __init__(self, total: int) -> None:
+        self.bar = None
+        self.total = total
+        if _stderr_is_tty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="wbc sweep", unit="run", file=sys.stderr,
+                            mininterval=0.5)
+
+    def __call__(self, row: dict, done: int, total: int) -> None:
+        what = f"error: {row['error']}" if "error" in row else \
+            f"force error max {row.get('force_err_max_N', float('nan')):.2f} N"
+        if self.bar is not None:
+            self.bar.n = done
+            self.bar.set_postfix_str(f"{row['key']}: {what}", refresh=False)
+            self.bar.refresh()
+        else:
+            print(f"  [{done}/{total}] {row['key']}: {what}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 # ------------------------------------------------------------------------ report
 def _report_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", metavar="DIR",
                    help="a result folder (wbc experiment --out / wbc run --out) or a folder "
-                        "of them")
+                        "of them, or a sweep's folder (wbc sweep --out)")
     p.add_argument("--out", default=None, metavar="FILE.html",
                    help="the page to write (default: DIR/report.html)")
     p.add_argument("--link", action="store_true",
@@ -367,10 +534,21 @@ def _report_args(p: argparse.ArgumentParser) -> None:
 @arguments(_report_args)
 def _cmd_report(args: argparse.Namespace) -> int:
     from wbc.report import find_results, write_report
+    from wbc.sweep.results import SPEC
 
+    if (Path(args.dir) / SPEC).is_file():         # a `wbc sweep --out` folder
+        from wbc.sweep.report import write_sweep_report
+        from wbc.sweep.results import read_rows
+
+        path = write_sweep_report(args.dir, args.out, link=args.link)
+        print(f"{path}: a sweep of {len(read_rows(args.dir))} run(s)")
+        return EXIT_OK
     path = write_report(args.dir, args.out, link=args.link, title=args.title)
-    n = len(find_results(args.dir))
-    print(f"{path}: {n} result(s)")
+    found = find_results(args.dir)
+    print(f"{path}: {len(found)} result(s)")
+    for r in found:
+        if r.note:
+            print(f"wbc report: note: {r.folder}: {r.note}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -461,29 +639,66 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         args = parser.parse_args([*argv, "run"])
     handler = _COMMANDS[args.command][3]
+    with _sigterm_as_interrupt():
+        try:
+            return handler(args)
+        except WbcError as exc:
+            _traceback(args)
+            print(f"wbc {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt as exc:
+            what = f": {_one_line(exc)}" if str(exc) else ""
+            print(f"wbc {args.command}: interrupted{what}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except OSError as exc:             # a file or folder we cannot read or write
+            _traceback(args)
+            where = f": {exc.filename}" if exc.filename else ""
+            print(f"wbc {args.command}: error: {exc.strerror or _one_line(exc)}{where} (check "
+                  "the path and its permissions)", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except Exception as exc:  # pragma: no cover - a bug
+            _traceback(args)
+            print(f"wbc {args.command}: internal error: {type(exc).__name__}: "
+                  f"{_one_line(exc)} (a bug; run again with --debug for the traceback)",
+                  file=sys.stderr)
+            return EXIT_INTERNAL
+
+
+def _traceback(args: argparse.Namespace) -> None:
+    """With ``--debug``, the traceback of the error being handled, on stderr:
+    the exit code stays the error's (2 bad input, 3 internal), never Python's 1
+    for an uncaught exception (1 means "a target failed")."""
+    if getattr(args, "debug", False):
+        import traceback
+
+        traceback.print_exc(file=sys.stderr)
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill PID``, a job scheduler) stops a command as Ctrl-C does:
+    what finished is kept and said, locks are released (issue 16)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, stop)
     try:
-        return handler(args)
-    except WbcError as exc:
-        if args.debug:
-            raise
-        print(f"wbc {args.command}: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"wbc {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except OSError as exc:             # a file or folder we cannot read or write
-        if args.debug:
-            raise
-        where = f": {exc.filename}" if exc.filename else ""
-        print(f"wbc {args.command}: error: {exc.strerror or _one_line(exc)}{where} (check the "
-              "path and its permissions)", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except Exception as exc:  # pragma: no cover - a bug
-        if args.debug:
-            raise
-        print(f"wbc {args.command}: internal error: {type(exc).__name__}: {_one_line(exc)} "
-              "(a bug; run again with --debug for the traceback)", file=sys.stderr)
-        return EXIT_INTERNAL
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command as typed (for a results folder's lock)."""
+    return " ".join(["wbc", *sys.argv[1:]]) if sys.argv and "wbc" in Path(sys.argv[0]).name \
+        else f"wbc {args.command}"
 
 
 if __name__ == "__main__":

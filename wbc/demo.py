@@ -79,7 +79,9 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     ``duration`` (s) overrides the scenario's.  ``stack``: the carry runs the
     carry's stack, ``tasks/carry.yaml`` (the paper's with the carry's repulsion
     and a joint acceleration limit, docs/transport.md); ``tasks/avoid.yaml``,
-    the paper's as printed, may be asked for instead; another is refused."""
+    the paper's as printed, may be asked for instead; another is refused.
+    Returns the exit status: 0, or 1 when the box was dropped or crushed (a
+    target failed; the summary says so)."""
     from wbc.errors import WbcError
 
     shipped = {(ROOT / "tasks" / n).resolve() for n in ("carry.yaml", "avoid.yaml")}
@@ -89,6 +91,7 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
                        "another stack")
     from tqdm import tqdm
 
+    from wbc.outdir import write_json
     from wbc.transport.experiments import carry, learn_from_teaching, metrics
     from wbc.world.scenario import default_scenario_path, load_scenario
 
@@ -96,6 +99,10 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     out_dir.mkdir(parents=True, exist_ok=True)
     sc = load_scenario(scenario or default_scenario_path())
     if duration is not None:
+        if not (np.isfinite(duration) and duration > sc.carry.start_time):
+            raise WbcError(f"--duration {duration:g} s must be finite and longer than the "
+                           f"carry's start (the lift cue, scenario carry.start_time = "
+                           f"{sc.carry.start_time:g} s)")
         sc.duration = float(duration)
     steps = tqdm(total=3, desc="wbc run", disable=not progress, leave=False,
                  bar_format="{desc}: {n}/{total} {postfix}")
@@ -115,7 +122,7 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     from wbc.transport.figures import experiment_figures
 
     figs = experiment_figures("obstacle", [run], stage, demos, out_dir)
-    (out_dir / "metrics.json").write_text(json.dumps(met, indent=2))
+    write_json(out_dir / "metrics.json", met)
     steps.update()
     steps.close()
     print("wbc run: teach, learn, generalise, and carry with force control past an obstacle")
@@ -134,6 +141,12 @@ def run_demo(out: str | Path = "out/run", scenario: str | Path | None = None,
     print(f"  files: {out_dir / 'metrics.json'}")
     for f in figs:
         print(f"         {f}")
+    failed = [k for k in ("dropped", "crushed") if met[k]]
+    if failed:
+        import sys
+
+        print(f"wbc run: target failed: the box was {' and '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
 
 

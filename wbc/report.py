@@ -60,6 +60,8 @@ class Result:
     partners: dict[str, dict] = field(default_factory=dict)
     figures: list[Path] = field(default_factory=list)
     replays: list[Path] = field(default_factory=list)
+    #: why the result is incomplete (an interrupted run), else ""
+    note: str = ""
 
 
 def _load(metrics: Path) -> Result:
@@ -68,13 +70,18 @@ def _load(metrics: Path) -> Result:
     except (OSError, json.JSONDecodeError) as exc:
         raise WbcError(f"{metrics}: not a readable metrics.json ({exc}); re-run the experiment "
                        "that wrote it") from None
-    if not isinstance(data, dict):
-        raise WbcError(f"{metrics}: expected a JSON object of metrics")
+    _check_metrics(metrics, data)
     folder = metrics.parent
+    note = ""
     if "worst" in data:
         name = str(data.get("experiment", folder.name))
         summary, partners = dict(data["worst"]), dict(data.get("per_partner", {}))
         listed = [Path(f) for f in data.get("figures", [])]
+        if data.get("complete") is False:
+            planned = data.get("partners_planned") or []
+            why = "interrupted" if data.get("interrupted") else \
+                f"failed: {data['error']}" if data.get("error") else "still running or killed"
+            note = f"incomplete ({why}): {len(partners)} of {len(planned) or '?'} partners"
     else:
         name = "main job" if (folder / "carry_stage.json").is_file() else folder.name
         summary = {k: v for k, v in data.items() if isinstance(v, (int, float, bool))}
@@ -89,7 +96,32 @@ def _load(metrics: Path) -> Result:
             figs.append(p)
     figs += [p for p in sorted(folder.glob("*.png")) if p not in figs]
     replays = sorted(p for p in folder.glob("*.htm*") if p.name != "report.html")
-    return Result(folder, name, summary, partners, figs, replays)
+    return Result(folder, name, summary, partners, figs, replays, note)
+
+
+def _check_metrics(path: Path, data: object) -> None:
+    """Refuse what is not a metrics.json of ``wbc experiment`` (``experiment``,
+    ``per_partner`` and ``worst``: mappings of metrics) or of ``wbc run`` (a
+    mapping with at least one known metric, each a number or a boolean)."""
+    if not isinstance(data, dict):
+        raise WbcError(f"{path}: not a wbc metrics.json (expected a JSON object of metrics, "
+                       f"got {type(data).__name__})")
+    if "worst" in data or "per_partner" in data:
+        per = data.get("per_partner")
+        ok = isinstance(data.get("experiment"), str) and isinstance(data.get("worst"), dict) \
+            and isinstance(per, dict) and len(per) > 0 \
+            and all(isinstance(v, dict) for v in per.values())
+        if not ok:
+            raise WbcError(f"{path}: not a wbc experiment's metrics.json (it needs "
+                           "'experiment', and 'per_partner' and 'worst' mappings of metrics)")
+        return
+    known = [k for k in data if k in METRICS]
+    bad = [k for k in known if not isinstance(data[k], (int, float, bool))]
+    if not known or bad:
+        what = f"'{bad[0]}' is not a number" if bad else \
+            f"none of the known metrics ({', '.join(list(METRICS)[:4])}, ...)"
+        raise WbcError(f"{path}: not a wbc metrics.json ({what}); give a folder written by "
+                       "`wbc experiment` or `wbc run`")
 
 
 def find_results(root: str | Path) -> list[Result]:
@@ -203,7 +235,8 @@ def write_report(root: str | Path, out: str | Path | None = None, link: bool = F
     for i, r in enumerate(results):
         rel = Path(os.path.relpath(r.folder.resolve(), root.resolve())).as_posix()
         label = html.escape(r.name) + (f' <span class="dim">{html.escape(rel)}</span>'
-                                       if rel != "." else "")
+                                       if rel != "." else "") \
+            + (' <span class="bad">(incomplete)</span>' if r.note else "")
         rows.append((f'<a href="#{_anchor(r, i)}">{label}</a>', r.summary))
     parts = [f"<h1>{html.escape(title)}</h1>",
              f'<p class="dim">{len(results)} result(s) under <code>{html.escape(str(root))}'
@@ -216,6 +249,8 @@ def write_report(root: str | Path, out: str | Path | None = None, link: bool = F
     for i, r in enumerate(results):
         parts.append(f'<section id="{_anchor(r, i)}"><h2>{html.escape(r.name)}</h2>'
                      f'<p class="dim"><code>{html.escape(str(r.folder))}</code></p>')
+        if r.note:
+            parts.append(f'<p class="bad">{html.escape(r.note)}</p>')
         if r.partners:
             parts.append(_table([(html.escape(k.replace("_", " ")), v)
                                  for k, v in r.partners.items()], "partner"))
@@ -226,7 +261,13 @@ def write_report(root: str | Path, out: str | Path | None = None, link: bool = F
             parts.append(f"<p>Replays (meshcat, open in a browser): {links}</p>")
         parts.extend(_img(f, page_dir, link) for f in r.figures)
         parts.append("</section>")
-    page = f"""<!DOCTYPE html>
+    out.write_text(html_page(title, parts), encoding="utf-8")
+    return out
+
+
+def html_page(title: str, parts: list[str]) -> str:
+    """A whole page in the report's style: ``title`` and the HTML ``parts``."""
+    return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>
 body {{ font: 14px/1.45 system-ui, sans-serif; margin: 24px auto; max-width: 1180px;
@@ -237,7 +278,8 @@ thead th {{ background: #f1f3f6; text-align: center; font-weight: 600; }}
 tbody th {{ text-align: left; font-weight: 500; white-space: nowrap; }}
 td.ok {{ background: #e3f5e6; }} td.warn {{ background: #fff0d6; }}
 td.bad {{ background: #fbe0de; }}
-span.ok {{ color: #1a8f30; }} span.warn {{ color: #c77800; }} span.bad {{ color: #c61a14; }}
+span.ok {{ color: #1a8f30; }} span.warn {{ color: #c77800; }}
+span.bad, p.bad {{ color: #c61a14; }}
 .dim {{ color: #6b7280; font-weight: normal; }}
 figure {{ display: inline-block; margin: 8px 12px 8px 0; vertical-align: top; }}
 figure img {{ max-width: 560px; border: 1px solid #e5e7eb; }}
@@ -249,5 +291,3 @@ a {{ color: #2563eb; text-decoration: none; }}
 {chr(10).join(parts)}
 </body></html>
 """
-    out.write_text(page, encoding="utf-8")
-    return out

@@ -20,7 +20,6 @@ offset (the target it was asked to follow), from the measured joints.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -318,6 +317,59 @@ def _median(per: dict[str, dict]) -> dict:
     return out
 
 
+def experiment_setup(name: str, sc, stage, perception: bool = False,
+                     hook: Callable | None = None):
+    """The world and the carry's options of experiment ``name`` in scenario
+    ``sc`` once the Carry stage is learned (in ``sc`` as it is): ``(scenario,
+    kwargs of carry())``.  ``interference`` scripts the partner's push (in the
+    carries only), ``generalize`` a new start, goal and a heavier box.  One
+    place for ``wbc experiment`` and ``wbc sweep``: a sweep's row is the same
+    carry as the experiment's for the same partner and scenario."""
+    if name == "interference":
+        from wbc.world.scenario import Interference
+
+        # the partner's push changes only in the carries; after the squeeze has firmed
+        # up (the teacher's grip: 0.6 + 2.5 s after the cue at 1 s)
+        sc = sc.model_copy(deep=True)
+        sc.partner.interference = [Interference(start=4.2, delta=8.0, rise=0.4, hold=1.0),
+                                   Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
+    kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
+              perception=perception, hook=hook)
+    if name == "generalize":
+        sc, kw2 = _generalized(sc, stage)
+        kw.update(kw2)
+    return sc, kw
+
+
+def partner_run(name: str, sc, stage, seed: int, perception: bool = False,
+                hook: Callable | None = None) -> tuple[CarryRun, dict]:
+    """Experiment ``name``'s carry with partner ``seed`` in scenario ``sc`` with
+    the learned ``stage``: the run and its metrics (:func:`metrics`)."""
+    sc2, kw = experiment_setup(name, sc, stage, perception, hook)
+    run = carry(sc2, stage, seed=seed, **kw)
+    return run, metrics(run, name == "interference")
+
+
+def check_partner_seed(seed: int, what: str = "partner seed") -> int:
+    """A partner seed is an integer >= 0 (numpy's generators take no negative
+    seed); raise a WbcError naming ``what`` otherwise."""
+    from wbc.errors import WbcError
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise WbcError(f"{what} must be an integer >= 0 (got {seed!r})")
+    return seed
+
+
+def summarize(name: str, per: dict[str, dict], planned: Sequence[int]) -> dict:
+    """``metrics.json``'s content for the partners finished so far: each one's
+    metrics, the ``worst`` and the ``median`` over them; ``complete`` says
+    whether every one of ``planned`` has finished."""
+    done = [int(k.removeprefix("partner_")) for k in per]
+    return {"experiment": name, "partners": done, "partners_planned": list(planned),
+            "complete": len(done) == len(planned), "per_partner": per,
+            "worst": _worst(per), "median": _median(per)}
+
+
 def run_experiment(name: str, out: str | Path, seed: int | None = None,
                    scenario: str | Path | None = None, perception: bool = False,
                    progress: Callable[[str], None] | None = None,
@@ -331,8 +383,17 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     partners than four: ``--partners 1-16``).  ``hook(controller, world)``, if
     given, is called before every run of the controller (the four
     demonstrations, then each partner's carry), e.g. to attach a live view
-    (``wbc.viz.feed.Watch.attach``)."""
+    (``wbc.viz.feed.Watch.attach``).
+
+    Nothing finished is lost: ``metrics.json`` is rewritten (atomically,
+    :func:`wbc.outdir.write_json`) as each partner finishes, with ``complete``
+    false until the last has; if the run is interrupted (Ctrl-C) or fails, it
+    keeps the partners that finished and says so (``interrupted`` or
+    ``error``), and :class:`RunInterrupted` tells how many.  The folder itself
+    (lock, refusing another run's results) is the caller's:
+    :func:`wbc.outdir.open_results`."""
     from wbc.errors import WbcError
+    from wbc.outdir import save_npz, write_json
 
     if name not in EXPERIMENTS:
         raise WbcError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
@@ -340,42 +401,49 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
         raise WbcError("give one partner seed or a list of partners, not both")
     if partners is not None and len(partners) == 0:
         raise WbcError("partners is an empty list: give at least one partner seed")
+    seeds = (seed,) if seed is not None else tuple(partners) if partners is not None \
+        else PARTNERS
+    for s_ in seeds:
+        check_partner_seed(s_)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda msg: None)
     sc = _scenario(scenario)
     say("teaching 4 demonstrations")
     stage, demos = learn_from_teaching(sc, out=out, hook=hook)   # in the scenario as it is
-    if name == "interference":
-        from wbc.world.scenario import Interference
-
-        # the partner's push changes only in the carries; after the squeeze has firmed
-        # up (the teacher's grip: 0.6 + 2.5 s after the cue at 1 s)
-        sc = sc.model_copy(deep=True)
-        sc.partner.interference = [Interference(start=4.2, delta=8.0, rise=0.4, hold=1.0),
-                                   Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
-    seeds = (seed,) if seed is not None else tuple(partners) if partners is not None \
-        else PARTNERS
-    kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
-              perception=perception, hook=hook)
-    if name == "generalize":
-        sc, kw2 = _generalized(sc, stage)
-        kw.update(kw2)
-    runs = []
-    for s_ in seeds:
-        say(f"carrying with partner {s_}")
-        runs.append(carry(sc, stage, seed=s_, **kw))
-    per = {f"partner_{r.seed}": metrics(r, name == "interference") for r in runs}
-    summary = _worst(per)
-    result = {"experiment": name, "partners": list(seeds), "per_partner": per,
-              "worst": summary, "median": _median(per)}
-    (out / "metrics.json").write_text(json.dumps(result, indent=2))
+    runs: list[CarryRun] = []
+    per: dict[str, dict] = {}
+    try:
+        for s_ in seeds:
+            say(f"carrying with partner {s_}")
+            run, per[f"partner_{s_}"] = partner_run(name, sc, stage, s_, perception, hook)
+            runs.append(run)
+            write_json(out / "metrics.json", summarize(name, per, seeds))
+    except BaseException as exc:
+        if per:
+            result = summarize(name, per, seeds)
+            if isinstance(exc, KeyboardInterrupt):
+                result["interrupted"] = True
+            else:
+                result["error"] = f"{type(exc).__name__}: {exc}"
+            write_json(out / "metrics.json", result)
+        if isinstance(exc, KeyboardInterrupt):
+            raise RunInterrupted(
+                f"{len(per)} of {len(seeds)} partner(s) finished"
+                + (f", kept in {out / 'metrics.json'} (complete: false)" if per else
+                   ": nothing kept")) from None
+        raise
+    result = summarize(name, per, seeds)
     from wbc.transport.figures import experiment_figures
 
     result["figures"] = [str(p) for p in experiment_figures(name, runs, stage, demos, out)]
-    (out / "metrics.json").write_text(json.dumps(result, indent=2))
-    np.savez(out / "runs.npz", **{f"p{r.seed}_{k}": v for r in runs for k, v in r.log.items()})
+    write_json(out / "metrics.json", result)
+    save_npz(out / "runs.npz", **{f"p{r.seed}_{k}": v for r in runs for k, v in r.log.items()})
     return result
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """An experiment (or sweep) stopped by Ctrl-C; the message says what was kept."""
 
 
 def _generalized(sc, stage):

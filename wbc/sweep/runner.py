@@ -1,0 +1,253 @@
+"""``wbc sweep``: experiments x partners x scenario variants, in parallel on Ray.
+
+:func:`run_sweep` runs every run of a :class:`wbc.config.sweep.Sweep` that its
+results folder does not hold yet, as Ray tasks: one teaching per variant
+(:func:`wbc.sweep.tasks.teach`, its learned stage shared through Ray's object
+store by every carry of that variant), one task per carry
+(:func:`wbc.sweep.tasks.carry_one`).  Rows stream to ``runs.jsonl`` as runs
+finish (:mod:`wbc.sweep.results`); a killed sweep keeps every finished run and
+``resume`` runs only what is missing.  Then the worst runs of each experiment
+are re-run as ``wbc experiment`` (:func:`wbc.sweep.tasks.worst_run`) for their
+figures, and the report page is written (:mod:`wbc.sweep.report`).
+
+Ray (:func:`ray_session`): by default an embedded local Ray on every core (or
+``workers``), on the loopback address only, no dashboard, its logs and
+sockets in a temporary folder removed at the end; with ``address``, the
+driver joins an existing cluster (``ray start --head`` on one machine,
+``ray start --address HEAD:6379`` on the others; docs/sweep.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from wbc.config.sweep import Sweep
+from wbc.errors import WbcError
+from wbc.sweep import results as R
+from wbc.world.scenario import REPO_ROOT
+
+#: metrics that decide which runs are the worst (largest first), per experiment
+WORST_BY = "force_err_max_N"
+
+
+@dataclass
+class SweepOutcome:
+    """What a sweep did: rows in the folder, runs done now, failures, time."""
+
+    folder: Path
+    rows: list[dict]
+    ran: int
+    skipped: int
+    failed: list[dict] = field(default_factory=list)
+    seconds: float = 0.0
+    cpus: float = 0.0
+    worst: list[Path] = field(default_factory=list)
+    mismatches: list[str] = field(default_factory=list)
+
+
+def _quiet_env() -> None:
+    """Ray's environment, before it is imported: no usage statistics (no
+    network), and node addresses on the loopback (an embedded Ray)."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    os.environ.setdefault("RAY_DEDUP_LOGS", "0")
+    # ray resolves 127.0.0.1 to the machine's routable address unless it takes
+    # this machine for a single-node one (the flag it uses on macOS / Windows)
+    os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[float]:
+    """Ray for the block: an embedded local one (``workers`` CPUs, default
+    every core) or the cluster at ``address``; yields the CPUs it has."""
+    _quiet_env()
+    import ray
+
+    if ray.is_initialized():                 # e.g. a caller's own Ray (tests, benchmarks)
+        yield float(ray.cluster_resources().get("CPU", 1.0))
+        return
+    tmp = None
+    kw: dict = dict(include_dashboard=False, logging_level=logging.ERROR, log_to_driver=False,
+                    configure_logging=True)
+    try:
+        if address:
+            try:
+                ray.init(address=address, **kw)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise WbcError(f"--address {address}: cannot join a Ray cluster there "
+                               f"({str(exc).splitlines()[0] if str(exc) else exc}); start one "
+                               "with `ray start --head` (docs/sweep.md)") from None
+        else:
+            n = workers or os.cpu_count() or 1
+            tmp = tempfile.mkdtemp(prefix="wbc-ray-")
+            ray.init(num_cpus=n, _temp_dir=tmp, _node_ip_address="127.0.0.1",
+                     object_store_memory=200 * 1024 * 1024, **kw)
+        yield float(ray.cluster_resources().get("CPU", 1.0))
+    finally:
+        if ray.is_initialized():
+            ray.shutdown()
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _error_text(exc: BaseException) -> str:
+    cause = getattr(exc, "cause", None) or exc
+    text = str(cause).strip().splitlines()
+    return f"{type(cause).__name__}: {text[-1] if text else ''}"
+
+
+def run_sweep(sweep: Sweep, folder: str | Path, *, resume: bool = False,
+              address: str | None = None, workers: int | None = None, worst: int = 3,
+              on_row: Callable[[dict, int, int], None] | None = None) -> SweepOutcome:
+    """Run ``sweep`` into ``folder`` (see the module docstring); the folder's
+    lock and its refusal of another run's results are the caller's
+    (:func:`wbc.outdir.open_results`).  ``worst``: how many of each
+    experiment's worst runs get their figures (0: none).  ``on_row(row, done,
+    total)`` is called as each row is written.  A Ctrl-C stops it with every
+    finished row kept (:class:`wbc.transport.experiments.RunInterrupted`)."""
+    from wbc.transport.experiments import RunInterrupted
+
+    folder = Path(folder)
+    if resume:
+        R.check_resume(folder, sweep)
+    rows = R.read_rows(folder) if resume else []
+    done = R.done_keys(sweep, rows)
+    R.write_spec(folder, sweep)
+    todo = [r for r in sweep.runs() if R.run_key(*r) not in done]
+    total = len(sweep.runs())
+    t0 = time.perf_counter()
+    out = SweepOutcome(folder, rows, 0, total - len(todo))
+    writer = R.RowWriter(folder)
+    try:
+        with ray_session(address, workers) as cpus:
+            out.cpus = cpus
+            if todo:
+                _run_all(sweep, todo, writer, out, on_row, total, cpus)
+            out.rows = R.read_rows(folder)
+            if worst > 0:
+                _worst_runs(sweep, folder, out, worst)
+    except KeyboardInterrupt:
+        raise RunInterrupted(
+            f"{len(done) + out.ran} of {total} run(s) finished, kept in {folder / R.ROWS}; "
+            "`wbc sweep ... --resume` runs the rest") from None
+    finally:
+        writer.close()
+        out.seconds = time.perf_counter() - t0
+    out.rows = R.read_rows(folder)
+    out.failed = [r for r in out.rows if "error" in r]
+    return out
+
+
+def _run_all(sweep: Sweep, todo: list[tuple[str, int, int]], writer: R.RowWriter,
+             out: SweepOutcome, on_row, total: int, cpus: float) -> None:
+    import ray
+
+    from wbc.sweep import tasks
+
+    teach = ray.remote(num_cpus=1, max_retries=1)(tasks.teach)
+    carry = ray.remote(num_cpus=1, max_retries=1)(tasks.carry_one)
+    root = str(REPO_ROOT)
+    stages: dict[int, object] = {}
+    pending: dict = {}
+    queue = list(todo)
+    window = max(4, int(2 * cpus) + 2)           # submitted ahead of the free CPUs
+    done = total - len(todo)
+    try:
+        while queue or pending:
+            while queue and len(pending) < window:
+                exp, vi, seed = queue.pop(0)
+                data = sweep.variants[vi].scenario
+                if vi not in stages:
+                    stages[vi] = teach.remote(data, root)
+                ref = carry.remote(exp, data, root, stages[vi], seed, sweep.config.perception)
+                pending[ref] = (exp, vi, seed)
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                exp, vi, seed = pending.pop(ref)
+                values = sweep.variants[vi].values
+                try:
+                    res = ray.get(ref)
+                    row = R.metric_row(exp, vi, values, seed, res["metrics"],
+                                       seconds=res["seconds"], node=res["node"])
+                except Exception as exc:           # the run raised: its row says why
+                    row = R.metric_row(exp, vi, values, seed, error=_error_text(exc))
+                writer.write(row)
+                out.ran += 1
+                done += 1
+                if on_row is not None:
+                    on_row(row, done, total)
+    finally:
+        for ref in pending:                        # interrupted: stop what still runs
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+
+
+def _worst_runs(sweep: Sweep, folder: Path, out: SweepOutcome, n: int) -> None:
+    """Re-run each experiment's ``n`` worst runs (by :data:`WORST_BY`) as
+    ``wbc experiment`` into ``folder/worst/<experiment>-v<i>-p<seed>/`` for their
+    figures; a re-run whose metrics differ from its row is a determinism
+    failure (``out.mismatches``)."""
+    import ray
+
+    from wbc.outdir import write_text
+    from wbc.sweep import tasks
+
+    picks = []
+    for exp in sweep.config.experiments:
+        rows = [r for r in out.rows if r["experiment"] == exp and "error" not in r]
+        rows.sort(key=lambda r: -_num(r.get(WORST_BY)))
+        picks += rows[:n]
+    wdir = folder / "worst"
+    todo = [r for r in picks if not (wdir / _worst_name(r) / "metrics.json").is_file()]
+    if not todo:
+        out.worst = [wdir / _worst_name(r) for r in picks]
+        return
+    task = ray.remote(num_cpus=1, max_retries=1)(tasks.worst_run)
+    refs = {task.remote(r["experiment"], sweep.variants[r["variant"]].scenario,
+                        str(REPO_ROOT), r["partner"], sweep.config.perception): r for r in todo}
+    print(f"wbc sweep: re-running the {len(todo)} worst run(s) for their figures",
+          file=sys.stderr)
+    for ref, r in refs.items():
+        try:
+            files = ray.get(ref)
+        except Exception as exc:
+            out.mismatches.append(f"{r['key']}: its re-run failed: {_error_text(exc)}")
+            continue
+        d = wdir / _worst_name(r)
+        d.mkdir(parents=True, exist_ok=True)
+        for name, data in files.items():
+            if name == "metrics.json":
+                m = json.loads(data)
+                m["figures"] = [Path(f).name for f in m.get("figures", [])]
+                m["sweep_row"] = r["key"]
+                got = m["per_partner"][f"partner_{r['partner']}"]
+                bad = [k for k, v in got.items() if not _same(v, r.get(k))]
+                if bad:
+                    out.mismatches.append(f"{r['key']}: its re-run differs in {bad}")
+                write_text(d / name, json.dumps(m, indent=2))
+            else:
+                (d / name).write_bytes(data)
+    out.worst = [wdir / _worst_name(r) for r in picks]
+
+
+def _worst_name(row: dict) -> str:
+    return f"{row['experiment']}-v{row['variant']}-p{row['partner']}"
+
+
+def _num(v) -> float:
+    return float(v) if isinstance(v, (int, float)) and v == v else float("-inf")
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and a != a and b != b:
+        return True
+    return a == b

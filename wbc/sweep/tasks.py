@@ -1,0 +1,79 @@
+"""The work of a sweep, one function per Ray task (run in Ray's worker processes).
+
+Each is a plain function of plain data (a scenario as a mapping, seeds,
+names), so that a sweep's row is the very computation of ``wbc experiment``:
+:func:`teach` is :func:`wbc.transport.experiments.learn_from_teaching` in the
+variant's scenario (once per variant, shared by its experiments and partners,
+as one ``wbc experiment`` shares it between its partners), :func:`carry_one`
+is :func:`wbc.transport.experiments.partner_run`, and :func:`worst_run` is
+:func:`wbc.transport.experiments.run_experiment` itself, for the figures of the
+worst runs.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from wbc.world.scenario import REPO_ROOT
+
+
+def local_scenario(data: dict, driver_root: str):
+    """The scenario ``data`` (a ``Scenario.model_dump``) on this machine: a
+    robot file under the driver's repository (``driver_root``) is looked up
+    under this one's, so a cluster's nodes may keep the repository elsewhere."""
+    from wbc.world.scenario import scenario_from_dict
+
+    data = dict(data, robot=dict(data["robot"]))
+    desc = Path(data["robot"]["description"])
+    if desc.is_absolute() and not desc.is_file():
+        try:
+            data["robot"]["description"] = str(REPO_ROOT / desc.relative_to(driver_root))
+        except ValueError:
+            pass
+    return scenario_from_dict(data, source=REPO_ROOT / "scenarios" / "sweep.yaml")
+
+
+def teach(data: dict, driver_root: str):
+    """Teach four demonstrations in the scenario and learn the Carry stage."""
+    from wbc.transport.experiments import learn_from_teaching
+
+    stage, _ = learn_from_teaching(local_scenario(data, driver_root))
+    return stage
+
+
+def carry_one(experiment: str, data: dict, driver_root: str, stage, seed: int,
+              perception: bool) -> dict[str, Any]:
+    """One run: experiment ``experiment``'s carry with partner ``seed``; its
+    metrics, wall time (s) and node."""
+    from wbc.transport.experiments import partner_run
+
+    t0 = time.perf_counter()
+    _, m = partner_run(experiment, local_scenario(data, driver_root), stage, seed, perception)
+    return {"metrics": m, "seconds": time.perf_counter() - t0,
+            "node": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def worst_run(experiment: str, data: dict, driver_root: str, seed: int, perception: bool
+              ) -> dict[str, bytes]:
+    """``wbc experiment EXPERIMENT --scenario VARIANT --seed SEED`` in a
+    temporary folder: its metrics.json and figures, as bytes by file name (the
+    driver writes them; a cluster node's disk is not the driver's)."""
+    import yaml
+
+    from wbc.transport.experiments import run_experiment
+
+    sc = local_scenario(data, driver_root)
+    dump = sc.model_dump(mode="json")
+    dump["robot"]["description"] = str(sc.robot_path())
+    with tempfile.TemporaryDirectory(prefix="wbc-worst-") as tmp:
+        path = Path(tmp) / "scenario.yaml"
+        path.write_text(yaml.safe_dump(dump, sort_keys=False), encoding="utf-8")
+        out = Path(tmp) / "out"
+        run_experiment(experiment, out, seed=seed, scenario=path, perception=perception)
+        return {p.name: p.read_bytes() for p in sorted(out.iterdir())
+                if p.suffix in (".json", ".png")}
