@@ -102,15 +102,16 @@ def test_check_catches_what_only_the_world_knows(tmp_path, capsys):
     assert str(bad_limit) in err[1] and "outside the joint limits" in err[1]
 
 
-def test_debug_after_the_command_shows_the_traceback(tmp_path):
-    from wbc.errors import ConfigError
-
+def test_debug_after_the_command_shows_the_traceback_and_keeps_the_exit_code(tmp_path,
+                                                                             capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("levels: 3\n")
-    with pytest.raises(ConfigError):
-        main(["check", "--debug", str(bad)])
-    with pytest.raises(ConfigError):
-        main(["--debug", "check", str(bad)])
+    for argv in (["check", "--debug", str(bad)], ["--debug", "check", str(bad)]):
+        assert main(argv) == EXIT_BAD_INPUT          # not Python's 1 ("a target failed")
+        err = capsys.readouterr().err
+        assert "Traceback" in err and "ConfigError" in err and str(bad) in err
+    good = ROOT / "tasks" / "avoid.yaml"
+    assert main(["check", "--debug", str(good)]) == EXIT_OK
 
 
 def test_an_internal_error_is_one_line_that_says_to_use_debug(monkeypatch, capsys):
@@ -125,8 +126,8 @@ def test_an_internal_error_is_one_line_that_says_to_use_debug(monkeypatch, capsy
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "RuntimeError: something broke; across two lines" in err and "--debug" in err
-    with pytest.raises(RuntimeError):
-        main(["report", "x", "--debug"])
+    assert main(["report", "x", "--debug"]) == cli.EXIT_INTERNAL
+    assert "Traceback" in capsys.readouterr().err
 
 
 def test_the_partner_list_takes_seeds_and_ranges_and_names_a_bad_one(capsys):
@@ -141,3 +142,56 @@ def test_the_partner_list_takes_seeds_and_ranges_and_names_a_bad_one(capsys):
     with pytest.raises(SystemExit):
         main(["experiment", "force-control", "--out", "x", "--seed", "1", "--partners", "1-2"])
     assert "not allowed with" in capsys.readouterr().err
+
+
+# ---------------------------------------------------- bad arguments (issue 16)
+@pytest.mark.parametrize("argv, words", [
+    (["run", "--duration", "inf"], "argument --duration: must be a finite number of seconds"),
+    (["run", "--duration", "nan"], "argument --duration: must be a finite number of seconds"),
+    (["run", "--duration", "-1"], "argument --duration: must be a finite number of seconds"),
+    (["experiment", "force-control", "--out", "x", "--seed", "-3"],
+     "argument --seed: must be an integer >= 0, got '-3'"),
+    (["sweep", "s.yaml", "--out", "x", "--workers", "0"], "argument --workers"),
+])
+def test_a_bad_argument_is_exit_2_naming_it(argv, words, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == EXIT_BAD_INPUT
+    assert words in capsys.readouterr().err
+
+
+def test_a_duration_that_ends_before_the_carry_is_refused_before_teaching(tmp_path, capsys,
+                                                                          monkeypatch):
+    import wbc.transport.experiments as E
+
+    def no(*a, **k):
+        raise AssertionError("taught although the duration is wrong")
+
+    monkeypatch.setattr(E, "learn_from_teaching", no)
+    assert main(["run", "--duration", "1e-6", "--out", str(tmp_path)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "--duration 1e-06 s" in err and "carry.start_time" in err
+
+
+def test_the_main_job_exits_1_when_the_box_was_dropped(tmp_path, monkeypatch, capsys):
+    from types import SimpleNamespace
+
+    import wbc.transport.experiments as E
+    import wbc.transport.figures as F
+    from wbc.cli import EXIT_FAILED
+
+    stage = SimpleNamespace(learned_task=SimpleNamespace(force_goal=10.0))
+    met = {"force_err_max_N": 9.0, "force_err_rms_N": 3.0, "ee_dev_max_m": 0.01,
+           "min_obstacle_dist_m": 0.2, "dropped": True, "crushed": False, "collisions": 0,
+           "qp_failures": 0}
+    monkeypatch.setattr(E, "learn_from_teaching", lambda *a, **k: (stage, [1, 2, 3, 4]))
+    monkeypatch.setattr(E, "carry", lambda *a, **k: None)
+    monkeypatch.setattr(E, "metrics", lambda run: dict(met))
+    monkeypatch.setattr(F, "experiment_figures", lambda *a: [])
+    assert main(["run", "--out", str(tmp_path / "r")]) == EXIT_FAILED
+    cap = capsys.readouterr()
+    assert "dropped" in cap.out and "target failed: the box was dropped" in cap.err
+    met["dropped"] = False
+    assert main(["run", "--out", str(tmp_path / "r")]) == EXIT_BAD_INPUT   # holds results
+    assert "--force" in capsys.readouterr().err
+    assert main(["run", "--out", str(tmp_path / "r"), "--force"]) == EXIT_OK

@@ -249,3 +249,81 @@ def test_the_force_figure_marks_the_lift_off_and_the_partner_reflexes(tmp_path):
     assert "lift-off (world)" in labels and "partner felt a slip (reflex)" in labels
     tri = next(ln for ln in ax.get_lines() if ln.get_label() == "partner felt a slip (reflex)")
     assert list(tri.get_xdata()) == [1.6]
+
+
+# ------------------------------------------------------------------ results are safe
+def _fake_partners(monkeypatch, tmp_path, stop_at=None, dropped=()):
+    """run_experiment without the world: teaching and carries replaced by
+    stand-ins; ``seen[k]`` is what metrics.json held when partner k+1 started."""
+    from types import SimpleNamespace
+
+    import wbc.transport.experiments as E
+    import wbc.transport.figures as F
+
+    seen: list[list[int]] = []
+    monkeypatch.setattr(E, "learn_from_teaching", lambda sc, out=None, hook=None: (None, []))
+    monkeypatch.setattr(F, "experiment_figures", lambda *a: [])
+
+    def partner_run(name, sc, stage, seed, perception=False, hook=None):
+        f = tmp_path / "metrics.json"
+        seen.append(json.loads(f.read_text())["partners"] if f.exists() else [])
+        if seed == stop_at:
+            raise KeyboardInterrupt
+        run = SimpleNamespace(seed=seed, log={"t": np.zeros(2)})
+        return run, {"force_err_max_N": float(seed), "dropped": seed in dropped,
+                     "crushed": False}
+
+    monkeypatch.setattr(E, "partner_run", partner_run)
+    return seen
+
+
+def test_each_partner_is_kept_as_it_finishes_and_an_interrupt_says_so(tmp_path, monkeypatch):
+    from wbc.transport.experiments import RunInterrupted
+
+    seen = _fake_partners(monkeypatch, tmp_path, stop_at=18)
+    with pytest.raises(RunInterrupted, match="17 of 1000 partner"):
+        run_experiment("force-control", tmp_path, partners=list(range(1, 1001)))
+    assert seen == [list(range(1, k)) for k in range(1, 19)]   # written after each partner
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["partners"] == list(range(1, 18)) and len(m["partners_planned"]) == 1000
+    assert m["complete"] is False and m["interrupted"] is True
+    assert m["worst"]["force_err_max_N"] == 17.0 and m["median"]["force_err_max_N"] == 9.0
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp
+
+
+def test_the_command_line_keeps_the_finished_partners_and_exits_130(tmp_path, monkeypatch,
+                                                                       capsys):
+    from wbc.cli import EXIT_INTERRUPTED, main
+
+    _fake_partners(monkeypatch, tmp_path, stop_at=18)
+    assert main(["experiment", "force-control", "--out", str(tmp_path), "--partners",
+                 "1-1000"]) == EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert "interrupted: 17 of 1000 partner(s) finished, kept in" in err
+    assert "complete: false" in err
+    assert not (tmp_path / ".wbc.lock").exists()
+
+
+def test_a_dropped_box_exits_1_and_a_folder_with_results_needs_force(tmp_path, monkeypatch,
+                                                                        capsys):
+    from wbc.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
+
+    _fake_partners(monkeypatch, tmp_path, dropped=(2,))
+    argv = ["experiment", "force-control", "--out", str(tmp_path), "--partners", "1-3"]
+    assert main(argv) == EXIT_FAILED
+    assert "target failed: the box was dropped" in capsys.readouterr().err
+    assert main(argv) == EXIT_BAD_INPUT                     # another run's results
+    err = capsys.readouterr().err
+    assert "holds the results of another run" in err and "metrics.json" in err
+    assert main([*argv, "--force"]) == EXIT_FAILED
+    _fake_partners(monkeypatch, tmp_path)                   # nothing dropped: success
+    assert main([*argv, "--force"]) == EXIT_OK
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["complete"] is True and m["partners"] == [1, 2, 3]
+
+
+def test_a_negative_partner_seed_is_refused(tmp_path):
+    from wbc.errors import WbcError
+
+    with pytest.raises(WbcError, match=r"partner seed must be an integer >= 0 \(got -3\)"):
+        run_experiment("force-control", tmp_path, seed=-3)

@@ -90,3 +90,33 @@ def test_wbc_report_on_the_command_line(results, capsys):
     assert main(["report", str(results / "missing")]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("wbc report: error:")
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"a": 1}, "none of the known metrics"),
+    ([1, 2], "got list"),
+    ({"force_err_max_N": "big"}, "'force_err_max_N' is not a number"),
+    ({"experiment": "obstacle", "worst": {}, "per_partner": []}, "per_partner"),
+    ({"experiment": "obstacle", "worst": {}, "per_partner": {}}, "per_partner"),
+])
+def test_a_metrics_json_that_is_not_one_is_refused_naming_the_file(tmp_path, capsys, data,
+                                                                   words):
+    (tmp_path / "x").mkdir()
+    f = tmp_path / "x" / "metrics.json"
+    f.write_text(json.dumps(data))
+    assert main(["report", str(tmp_path)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert str(f) in err and "not a wbc" in err and words in err
+    assert not (tmp_path / "report.html").exists()
+
+
+def test_an_interrupted_experiment_is_marked_incomplete(results, capsys):
+    f = results / "fc" / "metrics.json"
+    m = json.loads(f.read_text())
+    m.update(complete=False, interrupted=True, partners_planned=[1, 2, 3, 4])
+    f.write_text(json.dumps(m))
+    assert main(["report", str(results)]) == EXIT_OK
+    err = capsys.readouterr().err
+    assert "incomplete (interrupted): 2 of 4 partners" in err
+    page = (results / "report.html").read_text()
+    assert "(incomplete)" in page and "incomplete (interrupted): 2 of 4 partners" in page

@@ -24,6 +24,8 @@ KINDS: dict[str, tuple[str, str]] = {
     "robot": ("controlled_joints", "wbc.robot.model:load_robot"),
     "scenario": ("box", "wbc.world.scenario:load_scenario"),
     "perception": ("self_filter", "wbc.perception.config:load_perception_config"),
+    # (wbc sweep) every variant validated as a scenario; no world built, no Ray started
+    "sweep": ("experiments", "wbc.config.sweep:load_sweep"),
 }
 
 

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from wbc.config.base import Strict
-from wbc.config.loader import load_model
+from wbc.config.loader import load_model, validation_to_config_error
 from wbc.errors import ConfigError
 
 EXPERIMENT_NAMES = Literal["position-only", "force-control", "interference", "generalize",
@@ -102,7 +102,9 @@ class SweepConfig(Strict):
     partners: list[int] | str = "1-4"
     perception: bool = False
     combine: Literal["grid", "zip"] = "grid"
-    variants: dict[str, list[Any] | Range] = Field(default_factory=dict)
+    #: field path -> a list of values, or a :class:`Range` (checked by :func:`load_sweep`,
+    #: which names the field and the value of a bad one)
+    variants: dict[str, Any] = Field(default_factory=dict)
 
     @field_validator("experiments")
     @classmethod
@@ -125,16 +127,33 @@ class SweepConfig(Strict):
             raise ValueError("partner seeds repeated")
         return seeds
 
-    @field_validator("variants")
-    @classmethod
-    def _variants(cls, v: dict[str, list[Any] | Range]) -> dict[str, list[Any] | Range]:
-        for key, vals in v.items():
+    def value_lists(self, file: str | Path | None = None) -> dict[str, list[Any]]:
+        """Each variant field's values (a range expanded); a ConfigError names
+        the file, the field (``variants.box.mass``) and the value."""
+        out: dict[str, list[Any]] = {}
+        for key, vals in self.variants.items():
+            where = f"variants.{key}"
             if not _PATH.fullmatch(key):
-                raise ValueError(f"{key!r} is not a field path like box.mass, "
-                                 "partner.params.pace or obstacles[0].path[2].t")
-            if isinstance(vals, list) and not vals:
-                raise ValueError(f"{key}: an empty list of values")
-        return v
+                raise ConfigError("not a field path like box.mass, partner.params.pace or "
+                                  "obstacles[0].path[2].t", file=file, field="variants",
+                                  value=key)
+            if isinstance(vals, list):
+                if not vals:
+                    raise ConfigError("an empty list of values", file=file, field=where)
+                out[key] = vals
+            elif isinstance(vals, dict):
+                try:
+                    out[key] = Range.model_validate(vals).values()
+                except ValidationError as exc:
+                    e = validation_to_config_error(exc, file, vals)
+                    raise ConfigError(f"a range {{start, stop, num | step}}: {e.reason}",
+                                      file=file, field=where + (f".{e.field}" if e.field
+                                                                else ""),
+                                      value=e.value if e.field else vals) from None
+            else:
+                raise ConfigError("expected a list of values or a range {start, stop, num} / "
+                                  "{start, stop, step}", file=file, field=where, value=vals)
+        return out
 
 
 # ------------------------------------------------------------------ field paths
@@ -228,8 +247,10 @@ class Sweep:
     variants: list[Variant] = field(default_factory=list)
 
     def runs(self) -> list[tuple[str, int, int]]:
-        return [(e, v.index, s) for v in self.variants for e in self.config.experiments
-                for s in self.config.partners]
+        """Partner by partner within a variant, every experiment for each: a
+        sweep stopped half-way has every experiment over its first partners."""
+        return [(e, v.index, s) for v in self.variants for s in self.config.partners
+                for e in self.config.experiments]
 
     def fingerprint(self) -> dict:
         """What a resumed sweep must share with the one it continues: the base
@@ -247,9 +268,10 @@ def _base_data(base: Path) -> dict:
     return data
 
 
-def _combinations(cfg: SweepConfig, file: Path | None) -> list[dict[str, Any]]:
-    keys = list(cfg.variants)
-    lists = [v.values() if isinstance(v, Range) else list(v) for v in cfg.variants.values()]
+def _combinations(cfg: SweepConfig, value_lists: dict[str, list[Any]], file: Path | None
+                  ) -> list[dict[str, Any]]:
+    keys = list(value_lists)
+    lists = list(value_lists.values())
     if not keys:
         return [{}]
     if cfg.combine == "zip":
@@ -299,15 +321,14 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ConfigError("scenario file not found", file=path, field="scenario",
                           value=cfg.scenario)
     data = _base_data(base)
-    for key in cfg.variants:
+    lists = cfg.value_lists(path)
+    for key in lists:
         try:
             check_path(key, data, Scenario)
         except ValueError as exc:
             raise ConfigError(str(exc), file=path, field=f"variants.{key}") from None
-    lists = {k: v.values() if isinstance(v, Range) else list(v)
-             for k, v in cfg.variants.items()}
     sweep = Sweep(cfg, path, base, data)
-    for i, values in enumerate(_combinations(cfg, path)):
+    for i, values in enumerate(_combinations(cfg, lists, path)):
         d = copy.deepcopy(data)
         for key, value in values.items():
             set_path(d, key, value)

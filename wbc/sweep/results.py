@@ -63,14 +63,12 @@ class RowWriter:
 
     def __init__(self, folder: str | Path) -> None:
         path = Path(folder) / ROWS
-        # a torn last line (a killed sweep) must not glue onto the next row
+        # a torn last line (a killed sweep) is cut off: the next row starts a line
         if path.is_file() and path.stat().st_size:
-            with open(path, "rb") as f:
-                f.seek(-1, os.SEEK_END)
-                torn = f.read(1) != b"\n"
-            if torn:
-                with open(path, "ab") as f:
-                    f.write(b"\n")
+            data = path.read_bytes()
+            if not data.endswith(b"\n"):
+                with open(path, "r+b") as f:
+                    f.truncate(data.rfind(b"\n") + 1)
         self.file = open(path, "a", encoding="utf-8")  # noqa: SIM115 - closed by close()
 
     def write(self, row: dict) -> None:

@@ -24,8 +24,10 @@ import json
 import logging
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -78,6 +80,7 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     tmp = None
     kw: dict = dict(include_dashboard=False, logging_level=logging.ERROR, log_to_driver=False,
                     configure_logging=True)
+    on_term = signal.getsignal(signal.SIGTERM)
     try:
         if address:
             try:
@@ -91,6 +94,10 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
             tmp = tempfile.mkdtemp(prefix="wbc-ray-")
             ray.init(num_cpus=n, _temp_dir=tmp, _node_ip_address="127.0.0.1",
                      object_store_memory=200 * 1024 * 1024, **kw)
+        if callable(on_term) and threading.current_thread() is threading.main_thread():
+            # ray.init puts its own fatal-signal handler on SIGTERM: keep ours (the
+            # command line's: stop as Ctrl-C does, keeping every finished row)
+            signal.signal(signal.SIGTERM, on_term)
         yield float(ray.cluster_resources().get("CPU", 1.0))
     finally:
         if ray.is_initialized():
