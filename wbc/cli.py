@@ -289,7 +289,8 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
          "Run benchmark sections and print their figures: tick (one control tick beside "
          "pink and placo), learning (fitting and stepping beside movement_primitives), "
          "world (the simulation's real-time factor), perception (a depth frame to closest "
-         "pairs). With --json, stdout is one JSON object and the tables go to stderr.")
+         "pairs), sweep (wbc sweep's runs per minute on 1 and 2 Ray workers and a 2-node "
+         "loopback cluster). With --json, stdout is one JSON object and the tables go to stderr.")
 @arguments(_bench_args)
 def _cmd_bench(args: argparse.Namespace) -> int:
     from wbc import bench

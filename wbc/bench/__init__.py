@@ -19,6 +19,7 @@ SECTIONS: dict[str, str] = {
     "learning": "wbc.bench.learning",
     "world": "wbc.bench.world",
     "perception": "wbc.bench.perception",
+    "sweep": "wbc.bench.sweep",
 }
 
 
