@@ -204,26 +204,24 @@ def _seconds(text: str) -> float:
     return v
 
 
-def _seed(text: str) -> int:
-    """A partner seed argument: an integer >= 0."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return v
+def _int_at_least(lo: int) -> Callable[[str], int]:
+    """An integer argument >= ``lo`` (argparse names the argument when it is not)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {lo}, got {text!r}"
+                                             ) from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
+        return v
+
+    return parse
 
 
-def _count(text: str) -> int:
-    """A count argument: an integer >= 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return v
+_seed = _int_at_least(0)        # a partner seed
+_count = _int_at_least(1)       # a count (of workers)
 
 
 def _force_arg(p: argparse.ArgumentParser) -> None:

@@ -49,21 +49,29 @@ class FolderInUse(WbcError):
     """Another wbc run holds the results folder's lock."""
 
 
-def write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (a temporary file beside it, fsync,
-    ``os.replace``); return the path."""
+@contextlib.contextmanager
+def _atomic(path: str | Path, mode: str) -> Iterator[Any]:
+    """A file to write that replaces ``path`` only once it is whole: a
+    temporary file beside it, flushed and fsync-ed, renamed over it."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
+        with open(tmp, mode, **({} if "b" in mode else {"encoding": "utf-8"})) as f:
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
-    return path
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (a temporary file beside it, fsync,
+    ``os.replace``); return the path."""
+    with _atomic(path, "w") as f:
+        f.write(text)
+    return Path(path)
 
 
 def write_json(path: str | Path, data: Any) -> Path:
@@ -75,18 +83,9 @@ def save_npz(path: str | Path, **arrays: Any) -> Path:
     """``numpy.savez`` to ``path``, atomically (see :func:`write_text`)."""
     import numpy as np
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-    return path
+    with _atomic(path, "wb") as f:
+        np.savez(f, **arrays)
+    return Path(path)
 
 
 def previous_results(folder: str | Path) -> list[str]:
