@@ -111,3 +111,16 @@ def test_a_killed_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, c
         assert kept[r["key"]] == r
     assert len((out / "runs.jsonl").read_text().splitlines()) == 4
     assert not (out / ".wbc.lock").exists()
+
+
+def test_an_address_without_a_cluster_is_refused_at_once(tmp_path, capsys):
+    f = _write(tmp_path, "1")
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    assert main(["sweep", str(f), "--out", str(out), "--address", "127.0.0.1:1"]) \
+        == EXIT_BAD_INPUT
+    assert time.monotonic() - t0 < 60                 # not Ray's minutes of retries
+    err = capsys.readouterr().err
+    assert "--address 127.0.0.1:1: no Ray cluster answers there" in err
+    assert "ray start --head" in err
+    assert not (out / "runs.jsonl").exists() and not (out / "sweep.json").exists()

@@ -83,6 +83,7 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     on_term = signal.getsignal(signal.SIGTERM)
     try:
         if address:
+            _probe(address)
             try:
                 ray.init(address=address, **kw)
             except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -104,6 +105,21 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
             ray.shutdown()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _probe(address: str, timeout: float = 5.0) -> None:
+    """Fail at once, not after Ray's minutes of retries, when nothing listens
+    at ``address`` (``HOST:PORT``; other forms are left to Ray)."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit() or "/" in host:
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise WbcError(f"--address {address}: no Ray cluster answers there ({exc.strerror or exc}"
+                       "); start one with `ray start --head` (docs/sweep.md)") from None
 
 
 def _error_text(exc: BaseException) -> str:
@@ -128,15 +144,16 @@ def run_sweep(sweep: Sweep, folder: str | Path, *, resume: bool = False,
         R.check_resume(folder, sweep)
     rows = R.read_rows(folder) if resume else []
     done = R.done_keys(sweep, rows)
-    R.write_spec(folder, sweep)
     todo = [r for r in sweep.runs() if R.run_key(*r) not in done]
     total = len(sweep.runs())
     t0 = time.perf_counter()
     out = SweepOutcome(folder, rows, 0, total - len(todo))
-    writer = R.RowWriter(folder)
+    writer = None
     try:
-        with ray_session(address, workers) as cpus:
+        with ray_session(address, workers) as cpus:   # Ray first: no results if it fails
             out.cpus = cpus
+            R.write_spec(folder, sweep)
+            writer = R.RowWriter(folder)
             if todo:
                 _run_all(sweep, todo, writer, out, on_row, total, cpus)
             out.rows = R.read_rows(folder)
@@ -147,7 +164,8 @@ def run_sweep(sweep: Sweep, folder: str | Path, *, resume: bool = False,
             f"{len(done) + out.ran} of {total} run(s) finished, kept in {folder / R.ROWS}; "
             "`wbc sweep ... --resume` runs the rest") from None
     finally:
-        writer.close()
+        if writer is not None:
+            writer.close()
         out.seconds = time.perf_counter() - t0
     out.rows = R.read_rows(folder)
     out.failed = [r for r in out.rows if "error" in r]
