@@ -131,3 +131,19 @@ def test_the_report_page_shows_distributions_worst_runs_and_failures(tmp_path):
     assert page.count("data:image/png;base64,") >= 4        # 3+ distributions, 1 worst run
     assert "partner 7, v0" in page                         # the worst force-control run
     assert page.index("partner 7, v0") < page.index("<h3>obstacle</h3>")
+
+
+def test_a_killed_drivers_ray_folder_is_removed_by_the_next_sweep(tmp_path, monkeypatch):
+    import os
+    import tempfile
+
+    from wbc.sweep.runner import _remove_stale_temp
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    dead = tmp_path / "wbc-ray-999999-abc"                  # no such process
+    live = tmp_path / f"wbc-ray-{os.getppid()}-def"         # a running one (pytest's parent)
+    other = tmp_path / "wbc-ray-notapid-x"
+    for d in (dead, live, other):
+        (d / "logs").mkdir(parents=True)
+    _remove_stale_temp()
+    assert not dead.exists() and live.exists() and other.exists()

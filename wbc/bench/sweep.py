@@ -15,6 +15,7 @@ teaching that every run of the variant waits for.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -57,7 +58,7 @@ def _cluster(sweep, folder: Path) -> dict[str, float]:
     _quiet_env()
     from ray.cluster_utils import Cluster
 
-    tmp = tempfile.mkdtemp(prefix="wbc-ray-")
+    tmp = tempfile.mkdtemp(prefix=f"wbc-ray-{os.getpid()}-")
     t0 = time.perf_counter()
     node = dict(num_cpus=1, node_ip_address="127.0.0.1", temp_dir=tmp)
     cluster = Cluster(initialize_head=True, head_node_args=dict(node, include_dashboard=False))

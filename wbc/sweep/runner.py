@@ -92,7 +92,8 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
                                "with `ray start --head` (docs/sweep.md)") from None
         else:
             n = workers or os.cpu_count() or 1
-            tmp = tempfile.mkdtemp(prefix="wbc-ray-")
+            _remove_stale_temp()
+            tmp = tempfile.mkdtemp(prefix=f"wbc-ray-{os.getpid()}-")
             ray.init(num_cpus=n, _temp_dir=tmp, _node_ip_address="127.0.0.1",
                      object_store_memory=200 * 1024 * 1024, **kw)
         if callable(on_term) and threading.current_thread() is threading.main_thread():
@@ -105,6 +106,21 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
             ray.shutdown()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _remove_stale_temp() -> None:
+    """Remove the temporary folders of embedded Rays whose driver died without
+    cleaning up (killed): ``wbc-ray-<pid>-*`` of a pid no longer running."""
+    for d in Path(tempfile.gettempdir()).glob("wbc-ray-*-*"):
+        pid = d.name.split("-")[2]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except PermissionError:                 # another user's live process
+            pass
 
 
 def _probe(address: str, timeout: float = 5.0) -> None:
