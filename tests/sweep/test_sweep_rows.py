@@ -80,6 +80,10 @@ def test_the_distribution_is_median_p95_and_worst():
     d = distribution(v, small_is_bad=True)                # a distance: the small tail
     assert d["p95"] == pytest.approx(1.95) and d["worst"] == 1.0
     assert math.isnan(distribution(np.array([]))["median"])
+    d = distribution(np.array([math.inf, math.inf, 0.2]), small_is_bad=True)  # no obstacle
+    assert d["median"] == math.inf and d["worst"] == 0.2
+    d = distribution(np.array([math.inf] * 4))                      # never an obstacle
+    assert d["median"] == d["p95"] == d["worst"] == math.inf
 
 
 def _rows():

@@ -48,11 +48,15 @@ def distribution(values: np.ndarray, small_is_bad: bool = False) -> dict[str, fl
     v = np.asarray(values, dtype=float)
     if v.size == 0:
         return {"median": math.nan, "p95": math.nan, "worst": math.nan, "n": 0}
-    with np.errstate(invalid="ignore"):
-        med = float(np.percentile(v, 50))
-        p = float(np.percentile(v, 5 if small_is_bad else 95))
-    return {"median": med, "p95": p, "worst": float(v.min() if small_is_bad else v.max()),
-            "n": int(v.size)}
+    big = np.finfo(float).max             # inf as the largest number: no inf - inf
+    w = np.where(np.isposinf(v), big, v)
+
+    def q(p: float) -> float:
+        x = float(np.percentile(w, p))
+        return math.inf if x >= 1e300 else x
+
+    return {"median": q(50), "p95": q(5 if small_is_bad else 95),
+            "worst": float(v.min() if small_is_bad else v.max()), "n": int(v.size)}
 
 
 def event_count(rows: list[dict], key: str) -> int:
