@@ -57,21 +57,28 @@ class SweepOutcome:
     mismatches: list[str] = field(default_factory=list)
 
 
-def _quiet_env() -> None:
+def _quiet_env(loopback: bool = True) -> None:
     """Ray's environment, before it is imported: no usage statistics (no
-    network), and node addresses on the loopback (an embedded Ray)."""
+    network); with ``loopback`` (an embedded Ray, a cluster on 127.0.0.1),
+    node addresses stay on the loopback."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     os.environ.setdefault("RAY_DEDUP_LOGS", "0")
-    # ray resolves 127.0.0.1 to the machine's routable address unless it takes
-    # this machine for a single-node one (the flag it uses on macOS / Windows)
-    os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    if loopback:
+        # ray resolves 127.0.0.1 to the machine's routable address unless it takes
+        # this machine for a single-node one (the flag it uses on macOS / Windows)
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+
+
+def _is_loopback(address: str) -> bool:
+    host = address.rpartition(":")[0].strip("[]") or address
+    return host in ("localhost", "::1") or host.startswith("127.")
 
 
 @contextlib.contextmanager
 def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[float]:
     """Ray for the block: an embedded local one (``workers`` CPUs, default
     every core) or the cluster at ``address``; yields the CPUs it has."""
-    _quiet_env()
+    _quiet_env(loopback=not address or _is_loopback(address))
     import ray
 
     if ray.is_initialized():                 # e.g. a caller's own Ray (tests, benchmarks)
