@@ -19,6 +19,7 @@ driver joins an existing cluster (``ray start --head`` on one machine,
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import json
 import logging
@@ -204,19 +205,21 @@ def _run_all(sweep: Sweep, todo: list[tuple[str, int, int]], writer: R.RowWriter
     teach = ray.remote(num_cpus=1, max_retries=1)(tasks.teach)
     carry = ray.remote(num_cpus=1, max_retries=1)(tasks.carry_one)
     root = str(REPO_ROOT)
-    stages: dict[int, object] = {}
+    stages: dict[int, object] = {}               # variant -> its learned stage (a ref)
+    scenarios: dict[int, object] = {}            # variant -> its scenario (in the store)
     pending: dict = {}
-    queue = list(todo)
+    queue = collections.deque(todo)
     window = max(4, int(2 * cpus) + 2)           # submitted ahead of the free CPUs
     done = total - len(todo)
     try:
         while queue or pending:
             while queue and len(pending) < window:
-                exp, vi, seed = queue.pop(0)
-                data = sweep.variants[vi].scenario
+                exp, vi, seed = queue.popleft()
                 if vi not in stages:
-                    stages[vi] = teach.remote(data, root)
-                ref = carry.remote(exp, data, root, stages[vi], seed, sweep.config.perception)
+                    scenarios[vi] = ray.put(sweep.variants[vi].scenario)
+                    stages[vi] = teach.remote(scenarios[vi], root)
+                ref = carry.remote(exp, scenarios[vi], root, stages[vi], seed,
+                                   sweep.config.perception)
                 pending[ref] = (exp, vi, seed)
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
