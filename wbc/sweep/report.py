@@ -103,7 +103,7 @@ def _dist_table(groups: list[tuple[str, dict]]) -> str:
             for q in ("median", "p95", "worst"):
                 v = d[k][q]
                 cls = ""
-                if k.startswith("force_err") and v == v:
+                if k.endswith("_max_N") and v == v:
                     cls = "ok" if v <= 1.5 else "warn" if v <= 3.0 else "bad"
                 cells.append(f'<td class="{cls}">{_fmt(k, v)}</td>' if cls else
                              f"<td>{_fmt(k, v)}</td>")
