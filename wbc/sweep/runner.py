@@ -164,6 +164,7 @@ def run_sweep(sweep: Sweep, folder: str | Path, *, resume: bool = False,
     from wbc.transport.experiments import RunInterrupted
 
     folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     if resume:
         R.check_resume(folder, sweep)
     rows = R.read_rows(folder) if resume else []
