@@ -48,7 +48,7 @@ def _timed(sweep, folder: Path, **ray_args) -> dict[str, float]:
     runs = len(out.rows)
     return {"cpus": cpus, "runs": runs, "failed": len(out.failed), "startup_s": up,
             "wall_s": wall, "runs_per_min": 60.0 * runs / wall,
-            "nodes": len({r.get("node", "").split(":")[0] for r in out.rows})}
+            "ray_nodes_used": len({r.get("ray_node") for r in out.rows})}
 
 
 def _cluster(sweep, folder: Path) -> dict[str, float]:
@@ -59,6 +59,10 @@ def _cluster(sweep, folder: Path) -> dict[str, float]:
     from ray.cluster_utils import Cluster
 
     tmp = tempfile.mkdtemp(prefix=f"wbc-ray-{os.getpid()}-")
+    # the cluster notes its address in RAY_TMPDIR/ray (default /tmp/ray): keep it in tmp
+    old_tmpdir = os.environ.get("RAY_TMPDIR")
+    os.environ["RAY_TMPDIR"] = tmp
+    (Path(tmp) / "ray").mkdir()
     t0 = time.perf_counter()
     node = dict(num_cpus=1, node_ip_address="127.0.0.1", temp_dir=tmp)
     cluster = Cluster(initialize_head=True, head_node_args=dict(node, include_dashboard=False))
@@ -68,10 +72,6 @@ def _cluster(sweep, folder: Path) -> dict[str, float]:
         up = time.perf_counter() - t0
         res = _timed(sweep, folder, address=cluster.address)
         res["startup_s"] += up
-        import ray
-
-        res["cluster_nodes"] = len([n for n in ray.nodes() if n.get("Alive")]) \
-            if ray.is_initialized() else 2
         return res
     finally:
         import ray
@@ -79,6 +79,10 @@ def _cluster(sweep, folder: Path) -> dict[str, float]:
         if ray.is_initialized():
             ray.shutdown()
         cluster.shutdown()
+        if old_tmpdir is None:
+            os.environ.pop("RAY_TMPDIR", None)
+        else:
+            os.environ["RAY_TMPDIR"] = old_tmpdir
         shutil.rmtree(tmp, ignore_errors=True)
 
 
@@ -98,12 +102,13 @@ def run(quick: bool = False) -> dict[str, Any]:
     for k in ("local_2_workers", "cluster_2_nodes"):
         results[k]["ratio_to_1_worker"] = results[k]["runs_per_min"] / one
     print(f"wbc sweep on Ray: force-control x {n} partners (short carries), runs per minute")
-    print(f"  {'':28s} {'CPUs':>5s} {'Ray up (s)':>11s} {'sweep (s)':>10s} {'runs/min':>9s} "
-          f"{'x 1 worker':>11s}")
+    print(f"  {'':28s} {'CPUs':>5s} {'nodes':>6s} {'Ray up (s)':>11s} {'sweep (s)':>10s} "
+          f"{'runs/min':>9s} {'x 1 worker':>11s}")
     for k, label in (("local_1_worker", "embedded, 1 worker"),
                      ("local_2_workers", "embedded, 2 workers"),
                      ("cluster_2_nodes", "2-node cluster, loopback")):
         r = results[k]
-        print(f"  {label:28s} {r['cpus']:5g} {r['startup_s']:11.1f} {r['wall_s']:10.1f} "
+        print(f"  {label:28s} {r['cpus']:5g} {r['ray_nodes_used']:6d} {r['startup_s']:11.1f} "
+              f"{r['wall_s']:10.1f} "
               f"{r['runs_per_min']:9.2f} {r.get('ratio_to_1_worker', 1.0):11.2f}")
     return results

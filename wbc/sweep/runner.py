@@ -229,7 +229,8 @@ def _run_all(sweep: Sweep, todo: list[tuple[str, int, int]], writer: R.RowWriter
                 try:
                     res = ray.get(ref)
                     row = R.metric_row(exp, vi, values, seed, res["metrics"],
-                                       seconds=res["seconds"], node=res["node"])
+                                       seconds=res["seconds"], node=res["node"],
+                                       ray_node=res["ray_node"])
                 except Exception as exc:           # the run raised: its row says why
                     row = R.metric_row(exp, vi, values, seed, error=_error_text(exc))
                 writer.write(row)

@@ -55,7 +55,17 @@ def carry_one(experiment: str, data: dict, driver_root: str, stage, seed: int,
     t0 = time.perf_counter()
     _, m = partner_run(experiment, local_scenario(data, driver_root), stage, seed, perception)
     return {"metrics": m, "seconds": time.perf_counter() - t0,
-            "node": f"{socket.gethostname()}:{os.getpid()}"}
+            "node": f"{socket.gethostname()}:{os.getpid()}", "ray_node": _ray_node()}
+
+
+def _ray_node() -> str:
+    """The Ray node this task runs on (the first 12 hex digits of its id), or ""."""
+    try:
+        import ray
+
+        return ray.get_runtime_context().get_node_id()[:12]
+    except Exception:                      # not in a Ray worker (called directly)
+        return ""
 
 
 def worst_run(experiment: str, data: dict, driver_root: str, seed: int, perception: bool
