@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from wbc.learning import DMP
-from wbc.learning.dmp import rotation_between
+from wbc.learning.rotation import rotation_between
 
 T = 2.0
 N = 1001
@@ -236,19 +236,6 @@ def test_similarity_scaling_rotates_and_scales_the_whole_path() -> None:
     gen = dmp.rollout(0.01)
     expected = s0 + 1.3 * (base.y - s0) @ rotation_between(g0 - s0, g1 - s0).T
     np.testing.assert_allclose(gen.y, expected, atol=1e-9)
-
-
-def test_rotation_between() -> None:
-    rng = np.random.default_rng(3)
-    for n in (2, 3, 5):
-        a, b = rng.normal(size=n), rng.normal(size=n)
-        r = rotation_between(a, b)
-        np.testing.assert_allclose(r @ r.T, np.eye(n), atol=1e-12)
-        assert np.linalg.det(r) == pytest.approx(1.0)
-        np.testing.assert_allclose(r @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-12)
-        r2 = rotation_between(a, -a)
-        np.testing.assert_allclose(r2 @ a, -a, atol=1e-12)
-        assert np.linalg.det(r2) == pytest.approx(1.0)
 
 
 def test_pause_and_resume_follow_the_same_path() -> None:

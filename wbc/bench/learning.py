@@ -36,7 +36,7 @@ import numpy as np
 from wbc.learning import Demonstration, FusionConfig, LearnConfig, learn_carry
 from wbc.learning import orientation as so3
 from wbc.learning._blas import single_thread_blas
-from wbc.learning.dmp import _rollout_design
+from wbc.learning.integration import rollout_design
 
 N_SAMPLES = 1000
 N_DEMOS = 4
@@ -105,7 +105,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     learn_carry(demos)  # warm-up: imports, caches
 
     def fit(config: LearnConfig | None = None) -> Any:
-        _rollout_design.cache_clear()
+        rollout_design.cache_clear()
         return learn_carry(demos, config)
 
     fit_ms, stage = _median_ms(fit, reps)
@@ -118,7 +118,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     mean, d1, d2 = fusion.derivatives()
 
     def fit_dmps() -> None:
-        _rollout_design.cache_clear()  # no memoisation across repetitions
+        rollout_design.cache_clear()  # no memoisation across repetitions
         stage.position.copy().fit(t_fit, mean[:, :3], d1[:, :3], d2[:, :3])
         stage.force.copy().fit(t_fit, mean[:, 3:], d1[:, 3:], d2[:, 3:])
 

@@ -5,14 +5,22 @@ modules, one concept each:
 
 * :mod:`~wbc.learning.canonical` - the phase ``s`` (A3), ``tau`` in seconds
 * :mod:`~wbc.learning.basis` - the Gaussian basis of the forcing term (A4-A5)
-* :mod:`~wbc.learning.dmp` - the multi-dimensional DMP with moving goal (A6-A10),
-  its vectorised rollout and the phase-locked :class:`~wbc.learning.dmp.PhaseStepper`
+* :mod:`~wbc.learning.integration` - the exact discretisation of (A9-A10)
+* :mod:`~wbc.learning.dmp` - the multi-dimensional DMP with moving goal (A6-A10):
+  fit, vectorised rollout, generalisation
+* :mod:`~wbc.learning.stepper` - several DMPs on one phase, one tick at a time
+* :mod:`~wbc.learning.rotation` - the smallest rotation between two directions
 * :mod:`~wbc.learning.force` - the force DMP (A11-A13)
 * :mod:`~wbc.learning.orientation` - orientation on SO(3) (log map about the start)
 * :mod:`~wbc.learning.gmr_fusion` - GMR over several demonstrations (Appendix B)
+* :mod:`~wbc.learning.learn` - from demonstrations to a stage's fitted DMPs
 * :mod:`~wbc.learning.stage` - the Move / Carry stage primitive the controller steps
+* :mod:`~wbc.learning.stage_data` - its task, per-tick sample and rollout records
 * :mod:`~wbc.learning.demos` - the demonstration file format, validated loading
-* :mod:`~wbc.learning.model_io` - versioned save / load of learned models
+* :mod:`~wbc.learning.model_io` - versioned model files
+
+The configuration (:class:`LearnConfig`, :class:`FusionConfig`) lives in
+:mod:`wbc.config.learning` and is re-exported here.
 
 Typical use::
 
@@ -25,6 +33,7 @@ Typical use::
     sample = stage.step(0.01)     # every control tick: sample.position, .force, ...
 """
 
+from wbc.config.learning import FusionConfig, LearnConfig
 from wbc.learning.canonical import ALPHA_PHASE, CanonicalSystem
 from wbc.learning.demos import (
     DemoLimits,
@@ -34,20 +43,14 @@ from wbc.learning.demos import (
     load_demos,
     save_demo,
 )
-from wbc.learning.dmp import DMP, DMPSample, DMPTrajectory, PhaseStepper
+from wbc.learning.dmp import DMP, DMPTrajectory
 from wbc.learning.force import ForceDMP
-from wbc.learning.gmr_fusion import Fusion, FusionConfig, fuse
-from wbc.learning.model_io import load_dmp, load_stage, save_dmp, save_stage
+from wbc.learning.gmr_fusion import Fusion, fuse
+from wbc.learning.model_io import load_dmp, save_dmp
 from wbc.learning.orientation import OrientationChart
-from wbc.learning.stage import (
-    LearnConfig,
-    StagePrimitive,
-    StageSample,
-    StageTask,
-    StageTrajectory,
-    learn_carry,
-    learn_move,
-)
+from wbc.learning.stage import StagePrimitive, learn_carry, learn_move, load_stage, save_stage
+from wbc.learning.stage_data import StageSample, StageTask, StageTrajectory
+from wbc.learning.stepper import DMPSample, PhaseStepper
 
 __all__ = [
     "ALPHA_PHASE", "CanonicalSystem", "DMP", "DMPSample", "DMPTrajectory", "DemoLimits",

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wbc.learning.canonical import ALPHA_PHASE
+from wbc.config.learning import ALPHA_PHASE
 
 
 class GaussianBasis:

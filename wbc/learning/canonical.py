@@ -23,8 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-#: ``alpha_1`` of (A3): the phase is 0.01 at the nominal end of the movement.
-ALPHA_PHASE: float = math.log(100.0)
+from wbc.config.learning import ALPHA_PHASE
+
+__all__ = ["ALPHA_PHASE", "CanonicalSystem"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class CanonicalSystem:
 
     ``tau`` is the movement duration in seconds; ``alpha`` is ``alpha_1`` (dimensionless).
     The phase is a closed-form function of (warped) time, so it is exact at any step
-    size; :class:`wbc.learning.dmp.PhaseStepper` advances it through pauses by warping
+    size; :class:`wbc.learning.stepper.PhaseStepper` advances it through pauses by warping
     time, never by integrating (A3) numerically.
     """
 

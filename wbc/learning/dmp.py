@@ -48,11 +48,12 @@ Choices and corrections (NOTES.md, section 1):
   new one.  The path shape is then kept in space for any new goal, and the guard
   is needed only if the start-to-goal distance itself vanishes.
 
-Integration is exact for the linear part: the input ``u = K g~ + h`` is treated as
-piecewise linear over a step (first-order hold) and the 2-state spring-damper is
-discretised with a matrix exponential.  :meth:`DMP.rollout` runs the whole
-recursion vectorised (``scipy.signal.lfilter``); :class:`PhaseStepper` runs the
-same discretisation one control tick at a time, so both agree to round-off.
+Integration is exact for the linear part (:mod:`wbc.learning.integration`): the
+input ``u = K g~ + h`` is treated as piecewise linear over a step (first-order hold)
+and the 2-state spring-damper is discretised with a matrix exponential.
+:meth:`DMP.rollout` runs the whole recursion vectorised (``scipy.signal.lfilter``);
+:class:`~wbc.learning.stepper.PhaseStepper` runs the same discretisation one control
+tick at a time, so both agree to round-off.
 """
 
 from __future__ import annotations
@@ -61,34 +62,30 @@ import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Any, Literal
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wbc.config.learning import (
+    ALPHA_GOAL,
+    ALPHA_PHASE,
+    AMPLITUDE_TOL,
+    DEFAULT_D,
+    FIT_TAIL,
+    ROLLOUT_A6_WEIGHT,
+    FitMethod,
+    Scaling,
+)
 from wbc.learning._blas import single_thread_blas
 from wbc.learning.basis import GaussianBasis
-from wbc.learning.canonical import ALPHA_PHASE, CanonicalSystem
+from wbc.learning.canonical import CanonicalSystem
+from wbc.learning.integration import discretize, rollout_design, simulate
+from wbc.learning.rotation import rotation_between
+from wbc.learning.stepper import PhaseStepper
 
-#: ``alpha_2`` of (A8): equal to ``alpha_1``, see the module docstring.
-ALPHA_GOAL: float = ALPHA_PHASE
-#: paper's damping ``D`` (Appendix C); ``K = D^2 / 4``
-DEFAULT_D: float = 25.0
-#: relative size of ``|g - θ0|`` below which a dimension falls back to a fixed amplitude
-AMPLITUDE_TOL: float = 0.5
-
-Scaling = Literal["axis", "similarity"]
-FitMethod = Literal["rollout", "lstsq", "lwr"]
-#: weight of the (A6) forcing-term residual in the "rollout" fit (regularisation)
-ROLLOUT_A6_WEIGHT: float = 1e-2
-#: the fit also asks the DMP to rest at the goal for this fraction of tau after the end
-FIT_TAIL: float = 0.5
-
-# the stepper tabulates the forcing mixture over progress u in [0, _U_MAX]; beyond it
-# the mixture is constant to ~1e-3 relative while h ~ s <= 1e-8, i.e. negligible.
-_U_MAX = 4.0
-_TABLE_INTERVALS = 8192
+__all__ = ["ALPHA_GOAL", "AMPLITUDE_TOL", "DEFAULT_D", "DMP", "DMPTrajectory", "FIT_TAIL",
+           "FitMethod", "ROLLOUT_A6_WEIGHT", "Scaling", "rotation_between"]
 
 
 @dataclass(frozen=True)
@@ -107,18 +104,6 @@ class DMPTrajectory:
     goal_signal: NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class DMPSample:
-    """One tick of :class:`PhaseStepper`: values at time ``t`` (wall clock since start)."""
-
-    t: float
-    phase: float
-    progress: float
-    speed: float
-    y: NDArray[np.float64]
-    yd: NDArray[np.float64]
-    ydd: NDArray[np.float64]
-
 
 def _as_vector(value: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
@@ -130,109 +115,6 @@ def _as_vector(value: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
         raise ValueError(f"{name} must be finite, got {arr}")
     return arr.copy()
 
-
-def rotation_between(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
-    """Smallest rotation (n x n, det +1) taking the direction of ``a`` onto that of ``b``.
-
-    ``R = I + G + G^2 / (1 + c)`` with ``G = b a^T - a b^T`` for unit ``a, b`` and
-    ``c = a . b`` (Rodrigues' formula in n dimensions); for opposite vectors, a half
-    turn in a plane containing ``a``.  Zero vectors give the identity.
-    """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    n = a.shape[0]
-    na, nb = np.linalg.norm(a), np.linalg.norm(b)
-    if na == 0.0 or nb == 0.0:
-        return np.eye(n)
-    if n == 1:
-        return np.eye(1) * (1.0 if a[0] * b[0] > 0.0 else -1.0)
-    a, b = a / na, b / nb
-    c = float(a @ b)
-    if c < -1.0 + 1e-12:
-        p = np.zeros(n)
-        p[int(np.argmin(np.abs(a)))] = 1.0
-        p -= (p @ a) * a
-        p /= np.linalg.norm(p)
-        return np.eye(n) - 2.0 * np.outer(a, a) - 2.0 * np.outer(p, p)
-    g = np.outer(b, a) - np.outer(a, b)
-    return np.eye(n) + g + g @ g / (1.0 + c)
-
-
-@lru_cache(maxsize=32)
-def _discretize(k: float, d: float, tau: float, h: float) -> tuple[float, ...]:
-    """Exact first-order-hold discretisation of ``y'' = (u - K y - D tau y') / tau^2``.
-
-    Returns ``(p00, p01, p10, p11, a0, a1, b0, b1)`` with
-    ``x_{k+1} = P x_k + a u_k + b u_{k+1}``, ``x = (y, y')``.
-    """
-    from scipy.linalg import expm
-
-    f = np.zeros((4, 4))
-    f[0, 1] = 1.0
-    f[1, 0] = -k / tau**2
-    f[1, 1] = -d / tau
-    f[1, 2] = 1.0 / tau**2
-    f[2, 3] = 1.0
-    e = expm(f * h)
-    g1, g2 = e[:2, 2], e[:2, 3] / h
-    a = g1 - g2
-    return (float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1]),
-            float(a[0]), float(a[1]), float(g2[0]), float(g2[1]))
-
-
-def _simulate(coeffs: tuple[float, ...], u: NDArray[np.float64], y0: NDArray[np.float64],
-              v0: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Run ``x_{k+1} = P x_k + a u_k + b u_{k+1}`` over ``u`` of shape ``(N+1, m)``.
-
-    Vectorised: by Cayley-Hamilton each state component obeys the scalar recursion
-    ``x_{k+2} = tr(P) x_{k+1} - det(P) x_k + r_k``, which ``lfilter`` runs in C.
-    """
-    from scipy.signal import lfilter  # imported here: scipy.signal takes ~0.5 s to import
-    p00, p01, p10, p11, a0, a1, b0, b1 = coeffs
-    p = np.array([[p00, p01], [p10, p11]])
-    n1 = u.shape[0]
-    w = (np.array([a0, a1])[:, None, None] * u[None, :-1]
-         + np.array([b0, b1])[:, None, None] * u[None, 1:])  # (2, N, m)
-    x = np.empty((2, n1, u.shape[1]))
-    x[0, 0], x[1, 0] = y0, v0
-    if n1 >= 2:
-        x[:, 1] = p @ x[:, 0] + w[:, 0]
-    if n1 >= 3:
-        tr = p00 + p11
-        det = p00 * p11 - p01 * p10
-        r = w[:, 1:] + np.einsum("ij,jkl->ikl", p - tr * np.eye(2), w[:, :-1])
-        zi = np.stack([tr * x[:, 1] - det * x[:, 0], -det * x[:, 1]], axis=1)
-        x[:, 2:], _ = lfilter([1.0], [1.0, -tr, det], r, axis=1, zi=zi)
-    return x[0], x[1]
-
-
-@lru_cache(maxsize=4)
-def _rollout_design(n_basis: int, alpha: float, overlap: float, k: float, d: float, tau: float,
-                    h: float, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``X`` (the forcing input of each unit weight on the grid ``i h``) and ``G`` (the
-    positions it produces from rest), shared by the DMPs of a stage with equal gains."""
-    t = np.arange(n) * h
-    s = np.exp(-alpha * t / tau)
-    x = s[:, None] * GaussianBasis(n_basis, alpha, overlap).normalized(s)
-    g, _ = _simulate(_discretize(k, d, tau, h), x, np.zeros(n_basis), np.zeros(n_basis))
-    x.setflags(write=False)
-    g.setflags(write=False)
-    return x, g
-
-
-@lru_cache(maxsize=8)
-def _basis_table(n_basis: int, alpha: float, overlap: float
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Normalised basis and ``du * d/du`` of it on the stepper's progress grid."""
-    basis = GaussianBasis(n_basis, alpha, overlap)
-    du = _U_MAX / _TABLE_INTERVALS
-    u = np.arange(_TABLE_INTERVALS + 1) * du
-    s = np.exp(-alpha * u)
-    psi, dpsi = basis.normalized_with_derivative(s)
-    dpsi_du = dpsi * (-alpha * s)[:, None] * du
-    psi.setflags(write=False)
-    dpsi_du.setflags(write=False)
-    return psi, dpsi_du
 
 
 class DMP:
@@ -257,6 +139,15 @@ class DMP:
     names:
         Optional labels of the dimensions (``("x", "y", "z")``), kept in saved models.
     """
+
+    #: the ``type`` of this class in saved models (:meth:`to_dict`)
+    kind: ClassVar[str] = "dmp"
+    _kinds: ClassVar[dict[str, type[DMP]]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "kind" in cls.__dict__:
+            DMP._kinds[cls.kind] = cls
 
     def __init__(self, n_dims: int, *, n_basis: int = 40, D: float = DEFAULT_D,
                  K: float | None = None, alpha_phase: float = ALPHA_PHASE,
@@ -503,11 +394,11 @@ class DMP:
             w_abs = np.linalg.solve(a + lam * np.eye(a.shape[0]), x.T @ f_target)
         elif method == "rollout":
             h = float(tt[1] - tt[0])
-            coeffs = _discretize(self.K, self.D, tau, h)
-            x, g = _rollout_design(self.n_basis, self.alpha_phase, self.basis.overlap, self.K,
+            coeffs = discretize(self.K, self.D, tau, h)
+            x, g = rollout_design(self.n_basis, self.alpha_phase, self.basis.overlap, self.K,
                                    self.D, tau, h, tt.size)
             nb = x.shape[1]
-            y0, _ = _simulate(coeffs, self.K * self.goal_signal(tt), self._start,
+            y0, _ = simulate(coeffs, self.K * self.goal_signal(tt), self._start,
                               np.zeros(self.n_dims))  # the rollout with w = 0
             c = math.sqrt(a6_weight) / self.K  # forcing residual in position units
             # normal equations of || [G; c X] w - [y - y0; c f] ||^2 (40 x 40, SPD)
@@ -545,8 +436,8 @@ class DMP:
         n_steps = max(int(round(t_end / dt)), 1)
         t = np.arange(n_steps + 1) * dt
         u = self.inputs(t)
-        coeffs = _discretize(self.K, self.D, self._tau, float(dt))
-        y, yd = _simulate(coeffs, u, self._start, np.zeros(self.n_dims))
+        coeffs = discretize(self.K, self.D, self._tau, float(dt))
+        y, yd = simulate(coeffs, u, self._start, np.zeros(self.n_dims))
         ydd = (u - self.K * y) / self._tau**2 - self.D / self._tau * yd
         return DMPTrajectory(t=t, phase=np.exp(-self.alpha_phase * t / self._tau), y=y, yd=yd,
                              ydd=ydd, goal_signal=self.goal_signal(t))
@@ -559,7 +450,7 @@ class DMP:
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON parameters (see :mod:`wbc.learning.model_io`)."""
         return {
-            "type": "dmp", "n_dims": self.n_dims, "names": list(self.names),
+            "type": self.kind, "n_dims": self.n_dims, "names": list(self.names),
             "n_basis": self.n_basis, "overlap": self.basis.overlap, "D": self.D, "K": self.K,
             "alpha_phase": self.alpha_phase, "alpha_goal": self.alpha_goal,
             "moving_goal": self.moving_goal, "scaling": self.scaling,
@@ -575,12 +466,11 @@ class DMP:
     def from_dict(cls, data: dict[str, Any]) -> DMP:
         """Inverse of :meth:`to_dict`; raises ``KeyError``/``ValueError`` on bad data.
 
-        The ``type`` entry picks the class (``"force"``: :class:`ForceDMP`).
+        The ``type`` entry picks the class among the subclasses that declare a
+        ``kind`` (``"force"``: :class:`~wbc.learning.force.ForceDMP`).
         """
-        if cls is DMP and data.get("type") == "force":
-            from wbc.learning.force import ForceDMP
-
-            cls = ForceDMP
+        if cls is DMP:
+            cls = DMP._kinds.get(str(data.get("type", DMP.kind)), DMP)
         dmp = cls.__new__(cls)
         DMP.__init__(dmp, int(data["n_dims"]), n_basis=int(data["n_basis"]), D=float(data["D"]),
                      K=float(data["K"]), alpha_phase=float(data["alpha_phase"]),
@@ -611,265 +501,4 @@ class DMP:
                 f"scaling={self.scaling!r}, fitted={self.fitted})")
 
 
-class PhaseStepper:
-    """Several DMPs on **one** phase, advanced one control tick at a time.
-
-    All DMPs must share ``tau`` and ``alpha_1``: a stage's motion DMPs and its force
-    DMP (A11-A13) are integrated together so they can never drift apart.  The state
-    advances in *phase time* ``sigma`` (seconds of nominal motion); a speed factor
-    ``kappa`` maps wall-clock time to it, ``d sigma/dt = kappa``:
-
-    * :meth:`pause` ramps ``kappa`` to 0 along a smoothstep over ``ramp`` seconds
-      (the partner stops), :meth:`resume` ramps it back to 1, :meth:`set_speed` to
-      any value.  A pause is a time warp of the same trajectory, so every DMP stops
-      at the same phase and resumes from it: positions are unchanged, velocities are
-      ``kappa * dy/dsigma`` and accelerations ``kappa^2 d²y/dsigma² +
-      (d kappa/dt) dy/dsigma``; ``ramp = 0`` stops at once (velocity jump).
-    * :meth:`advance` is the lean control-loop call (no allocation: it updates the
-      lists ``y``, ``yd``, ``ydd``); :meth:`step` wraps it and returns a
-      :class:`DMPSample`.
-
-    The forcing term is read from a cubic-Hermite table of the weighted mixture over
-    progress (8192 intervals over ``u`` in [0, 4], relative error ~1e-9), rebuilt by
-    :meth:`reset`; the linear part uses the same exact discretisation as
-    :meth:`DMP.rollout`, so a constant-``dt`` run reproduces the rollout.
-    """
-
-    def __init__(self, dmps: Sequence[DMP]) -> None:
-        if not dmps:
-            raise ValueError("need at least one DMP")
-        self.dmps: tuple[DMP, ...] = tuple(dmps)
-        self.n_dims = sum(d.n_dims for d in self.dmps)
-        self.t = 0.0
-        self.sigma = 0.0
-        self.y: list[float] = []
-        self.yd: list[float] = []
-        self.ydd: list[float] = []
-        self.reset()
-
-    # ------------------------------------------------------------------ set-up
-    def reset(self) -> None:
-        """Rebuild from the DMPs' current start, goal and ``tau``; back to ``t = 0``."""
-        tau = self.dmps[0].tau
-        alpha = self.dmps[0].alpha_phase
-        for d in self.dmps[1:]:
-            if not math.isclose(d.tau, tau, rel_tol=1e-12):
-                raise ValueError(f"DMPs on one phase must share tau: {d.tau} != {tau}")
-            if not math.isclose(d.alpha_phase, alpha, rel_tol=1e-12):
-                raise ValueError("DMPs on one phase must share alpha_phase")
-        self.tau = tau
-        self._inv_tau = 1.0 / tau
-        self._alpha = alpha
-        ks, ds, a2, goal, delta, moving, tables, dtables = [], [], [], [], [], [], [], []
-        for d in self.dmps:
-            psi, dpsi = _basis_table(d.n_basis, d.alpha_phase, d.basis.overlap)
-            sw = d.amplitude_matrix() @ d.weights  # (n, n_basis)
-            tables.append(psi @ sw.T)
-            dtables.append(dpsi @ sw.T)
-            ks += [d.K] * d.n_dims
-            ds += [d.D] * d.n_dims
-            a2 += [d.alpha_goal] * d.n_dims
-            goal += d.goal.tolist()
-            delta += (d.goal - d.start).tolist()
-            moving += [d.moving_goal] * d.n_dims
-        self._k, self._d, self._a2 = ks, ds, a2
-        self._goal, self._delta, self._moving = goal, delta, moving
-        self._kt2 = [k / tau**2 for k in ks]
-        self._dt1 = [d / tau for d in ds]
-        self._itau2 = 1.0 / tau**2
-        table = np.hstack(tables)
-        dtable = np.hstack(dtables)
-        self._tab = table.tolist()
-        self._dtab = dtable.tolist()
-        self._inv_du = _TABLE_INTERVALS / _U_MAX
-        self._a2_values = sorted(set(a2))
-        self._dim_params = [
-            (k, g, dl, self._a2_values.index(a) if mv else -1, d1)
-            for k, g, dl, mv, a, d1 in zip(ks, goal, delta, moving, a2, self._dt1, strict=True)]
-        self._gains = list(zip(ks, ds, strict=True))
-        self._coeff_cache: dict[float, list[tuple[float, ...]]] = {}
-        self._last_h = -1.0
-        self._last_coeffs: list[tuple[float, ...]] = []
-        # state (per dimension, plain floats: faster than numpy for a handful of dims)
-        start = [v for d in self.dmps for v in d.start.tolist()]
-        self.t = 0.0
-        self.sigma = 0.0
-        self._theta = list(start)
-        self._v = [0.0] * self.n_dims
-        self._u = self._inputs(0.0)
-        self.y = list(start)
-        self.yd = [0.0] * self.n_dims
-        self.ydd = [(u - k * y) * self._itau2
-                    for u, k, y in zip(self._u, self._k, self._theta, strict=True)]
-        self._k0 = self._k1 = self.speed = 1.0
-        self.speed_rate = 0.0
-        self._ramp = 0.0
-        self._ramp_t = 0.0
-
-    def _inputs(self, u_prog: float) -> list[float]:
-        """``K g~ + h`` at progress ``u`` (table lookup, as in :meth:`advance`)."""
-        s = math.exp(-self._alpha * u_prog)
-        m = self._mixture(u_prog)
-        out = []
-        for k, g, dl, mv, a2, mi in zip(self._k, self._goal, self._delta, self._moving,
-                                        self._a2, m, strict=True):
-            gt = g - dl * math.exp(-a2 * u_prog) if mv else g
-            out.append(k * gt + s * mi)
-        return out
-
-    def _mixture(self, u_prog: float) -> list[float]:
-        x = min(u_prog, _U_MAX) * self._inv_du
-        j = min(int(x), _TABLE_INTERVALS - 1)
-        f = x - j
-        f2 = f * f
-        f3 = f2 * f
-        h00 = 2.0 * f3 - 3.0 * f2 + 1.0
-        h10 = f3 - 2.0 * f2 + f
-        h01 = 3.0 * f2 - 2.0 * f3
-        h11 = f3 - f2
-        return [h00 * a + h10 * b + h01 * c + h11 * d
-                for a, b, c, d in zip(self._tab[j], self._dtab[j], self._tab[j + 1],
-                                      self._dtab[j + 1], strict=True)]
-
-    def _coeffs(self, h: float) -> list[tuple[float, ...]]:
-        got = self._coeff_cache.get(h)
-        if got is None:
-            if len(self._coeff_cache) > 16:
-                self._coeff_cache.clear()
-            got = [_discretize(k, d, self.tau, h) for k, d in self._gains]
-            self._coeff_cache[h] = got
-        return got
-
-    # ------------------------------------------------------------------ speed
-    @property
-    def progress(self) -> float:
-        """``u = sigma / tau``: 0 at the start, 1 at the nominal end (phase 0.01)."""
-        return self.sigma * self._inv_tau
-
-    @property
-    def phase(self) -> float:
-        """``s`` of (A3), shared by every DMP of the stepper."""
-        return math.exp(-self._alpha * self.sigma * self._inv_tau)
-
-    @property
-    def paused(self) -> bool:
-        """True once a pause has been requested (also while still slowing down)."""
-        return self._k1 == 0.0
-
-    def set_speed(self, speed: float, ramp: float = 0.2) -> None:
-        """Ramp the time-scaling factor ``kappa`` to ``speed`` over ``ramp`` seconds."""
-        if not (speed >= 0.0 and math.isfinite(speed)):
-            raise ValueError(f"speed must be >= 0, got {speed!r}")
-        if not (ramp >= 0.0 and math.isfinite(ramp)):
-            raise ValueError(f"ramp must be >= 0 seconds, got {ramp!r}")
-        self._k0 = self.speed
-        self._k1 = float(speed)
-        self._ramp = float(ramp)
-        self._ramp_t = 0.0
-        if ramp == 0.0:
-            self.speed = self._k1
-            self.speed_rate = 0.0
-            self._refresh_outputs()
-
-    def pause(self, ramp: float = 0.2) -> None:
-        """Stop smoothly (all DMPs hold the same phase); see :meth:`set_speed`."""
-        self.set_speed(0.0, ramp)
-
-    def resume(self, ramp: float = 0.2) -> None:
-        """Ramp back to nominal speed from the phase where the pause left off."""
-        self.set_speed(1.0, ramp)
-
-    def _warp(self, dt: float) -> float:
-        """Advance the speed ramp by ``dt``; returns ``d sigma`` (exact integral)."""
-        k0, k1, ramp = self._k0, self._k1, self._ramp
-        e0 = self._ramp_t
-        if e0 >= ramp:
-            self._ramp_t = e0 + dt
-            self.speed, self.speed_rate = k1, 0.0
-            return k1 * dt
-        e1 = e0 + dt
-        self._ramp_t = e1
-
-        def integral(e: float) -> float:
-            if e >= ramp:
-                return k0 * ramp + (k1 - k0) * ramp * 0.5 + k1 * (e - ramp)
-            x = e / ramp
-            return k0 * e + (k1 - k0) * ramp * (x**3 - 0.5 * x**4)
-
-        if e1 >= ramp:
-            self.speed, self.speed_rate = k1, 0.0
-        else:
-            x = e1 / ramp
-            self.speed = k0 + (k1 - k0) * (3.0 * x * x - 2.0 * x**3)
-            self.speed_rate = (k1 - k0) * 6.0 * x * (1.0 - x) / ramp
-        return integral(e1) - integral(e0)
-
-    def _refresh_outputs(self) -> None:
-        kp, kr = self.speed, self.speed_rate
-        k2 = kp * kp
-        acc = [(u - k * th) * self._itau2 - d1 * v
-               for u, k, th, d1, v in zip(self._u, self._k, self._theta, self._dt1, self._v,
-                                          strict=True)]
-        self.y = list(self._theta)
-        self.yd = [kp * v for v in self._v]
-        self.ydd = [k2 * a + kr * v for a, v in zip(acc, self._v, strict=True)]
-
-    # ------------------------------------------------------------------ stepping
-    def advance(self, dt: float) -> None:
-        """Advance wall-clock time by ``dt`` [s]; updates ``y``, ``yd``, ``ydd`` (lists)."""
-        if not dt >= 0.0:
-            raise ValueError(f"dt must be >= 0 seconds, got {dt!r}")
-        self.t += dt
-        h = self._warp(dt) if (self._ramp_t < self._ramp or self.speed != 1.0) else dt
-        if h <= 0.0:  # paused: the state holds, velocities read zero
-            self._refresh_outputs()
-            return
-        if h == self._last_h:
-            coeffs = self._last_coeffs
-        else:
-            coeffs = self._coeffs(h)
-            self._last_h, self._last_coeffs = h, coeffs
-        sig = self.sigma + h
-        self.sigma = sig
-        u_prog = sig * self._inv_tau
-        s = math.exp(-self._alpha * u_prog)
-        # forcing mixture: cubic Hermite on the table
-        x = (u_prog if u_prog < _U_MAX else _U_MAX) * self._inv_du
-        j = int(x)
-        if j >= _TABLE_INTERVALS:
-            j = _TABLE_INTERVALS - 1
-        f = x - j
-        f2 = f * f
-        f3 = f2 * f
-        h00 = 2.0 * f3 - 3.0 * f2 + 1.0
-        h10 = f3 - 2.0 * f2 + f
-        h01 = 3.0 * f2 - 2.0 * f3
-        h11 = f3 - f2
-        t0, d0, t1, d1 = self._tab[j], self._dtab[j], self._tab[j + 1], self._dtab[j + 1]
-        kp, kr = self.speed, self.speed_rate
-        k2 = kp * kp
-        itau2 = self._itau2
-        # goal decay per distinct alpha_2 (with the default alpha_2 = alpha_1 it is s)
-        decays = [s if a == self._alpha else math.exp(-a * u_prog) for a in self._a2_values]
-        theta, vel, uold = self._theta, self._v, self._u
-        ys, yds, ydds = self.y, self.yd, self.ydd
-        for i, (k, g, dl, ia, dt1) in enumerate(self._dim_params):
-            gt = g - dl * decays[ia] if ia >= 0 else g
-            un = k * gt + s * (h00 * t0[i] + h10 * d0[i] + h01 * t1[i] + h11 * d1[i])
-            p00, p01, p10, p11, a0, a1, b0, b1 = coeffs[i]
-            th = theta[i]
-            v = vel[i]
-            uo = uold[i]
-            thn = p00 * th + p01 * v + a0 * uo + b0 * un
-            vn = p10 * th + p11 * v + a1 * uo + b1 * un
-            theta[i] = ys[i] = thn
-            vel[i] = vn
-            uold[i] = un
-            yds[i] = kp * vn
-            ydds[i] = k2 * ((un - k * thn) * itau2 - dt1 * vn) + kr * vn
-
-    def step(self, dt: float) -> DMPSample:
-        """:meth:`advance` by ``dt`` and return the new values as a :class:`DMPSample`."""
-        self.advance(dt)
-        return DMPSample(t=self.t, phase=self.phase, progress=self.progress, speed=self.speed,
-                         y=np.array(self.y), yd=np.array(self.yd), ydd=np.array(self.ydd))
+DMP._kinds[DMP.kind] = DMP

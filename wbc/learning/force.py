@@ -9,7 +9,7 @@ Same transformation system as the motion DMPs, on the force signal ``f`` [N]::
 with its own gains (paper: ``N = 25``, ``M = N^2/4``), the goal ``f_g = f(T)`` and its
 own moving goal ``f~_g`` (the paper writes ``\\bar f_g``, from ``f0`` to ``f_g`` as in
 (A8)).  It is driven by the *same* phase ``s`` as the motion DMPs of its stage: a
-:class:`~wbc.learning.dmp.PhaseStepper` holding both advances them together, through
+:class:`~wbc.learning.stepper.PhaseStepper` holding both advances them together, through
 pauses too, so motion and force cannot drift apart.
 
 The squeeze force of a carried box usually starts and ends near the same value, so
@@ -23,13 +23,12 @@ profile.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import ClassVar
 
-from wbc.learning.canonical import ALPHA_PHASE
-from wbc.learning.dmp import ALPHA_GOAL, AMPLITUDE_TOL, DMP
+from wbc.config.learning import ALPHA_GOAL, ALPHA_PHASE, AMPLITUDE_TOL, DEFAULT_N
+from wbc.learning.dmp import DMP
 
-#: paper's force-DMP damping ``N`` (Appendix C); ``M = N^2 / 4``
-DEFAULT_N: float = 25.0
+__all__ = ["DEFAULT_N", "ForceDMP"]
 
 
 class ForceDMP(DMP):
@@ -38,6 +37,8 @@ class ForceDMP(DMP):
     ``M`` defaults to ``N^2 / 4`` (critical damping, A11).  ``n_dims`` is 1 unless a
     multi-axis force profile is learned (e.g. ``names=("fx", "fy", "fz")``).
     """
+
+    kind: ClassVar[str] = "force"
 
     def __init__(self, *, N: float = DEFAULT_N, M: float | None = None, n_basis: int = 40,
                  alpha_phase: float = ALPHA_PHASE, alpha_goal: float = ALPHA_GOAL,
@@ -56,11 +57,6 @@ class ForceDMP(DMP):
     def M(self) -> float:
         """Stiffness ``M`` of (A11)."""
         return self.K
-
-    def to_dict(self) -> dict[str, Any]:
-        out = super().to_dict()
-        out["type"] = "force"
-        return out
 
     def __repr__(self) -> str:
         return (f"ForceDMP(N={self.N}, M={self.M}, n_basis={self.n_basis}, "

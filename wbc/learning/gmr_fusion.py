@@ -52,57 +52,18 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from wbc.config.learning import FusionConfig
 from wbc.learning._blas import single_thread_blas
+
+__all__ = ["Fusion", "FusionConfig", "fuse"]
 
 if TYPE_CHECKING:  # gmr imports scipy.stats (~0.4 s): imported where used
     from gmr import GMM
-
-
-class FusionConfig(BaseModel):
-    """Settings of the GMR fusion (loadable from YAML with ``wbc.config.load_model``)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    #: number of Gaussian components, or ``"bic"`` to choose among ``bic_candidates``
-    n_components: int | Literal["bic"] = "bic"
-    #: tried in increasing order; the search stops after ``bic_patience`` candidates
-    #: in a row fail to lower the best BIC
-    bic_candidates: tuple[int, ...] = tuple(range(2, 16))
-    bic_patience: int = Field(default=2, ge=1)
-    #: EM tolerance while screening BIC candidates; the winner is then refined to ``tol``
-    bic_tol: float = Field(default=1e-2, gt=0.0)
-    #: points per demonstration fed to EM (uniform in normalised time); None: all
-    samples_per_demo: int | None = Field(default=150, ge=10)
-    #: each demonstration is held at its first and last values for this fraction of its
-    #: duration before and after (in normalised time) while fitting the mixture
-    hold: float = Field(default=0.05, ge=0.0, le=1.0)
-    #: points of the fused trajectory; None: the median length of the demonstrations
-    n_out: int | None = Field(default=None, ge=10)
-    #: covariance floor, in units of each signal's standard deviation squared
-    reg_covar: float = Field(default=1e-6, gt=0.0)
-    max_iter: int = Field(default=200, ge=1)
-    #: EM stops when the mean log-likelihood per sample gains less than this
-    tol: float = Field(default=1e-3, gt=0.0)
-
-    @field_validator("n_components")
-    @classmethod
-    def _positive(cls, v: int | str) -> int | str:
-        if isinstance(v, int) and v < 1:
-            raise ValueError("must be at least 1 (or 'bic')")
-        return v
-
-    @field_validator("bic_candidates")
-    @classmethod
-    def _candidates(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        if not v or min(v) < 1:
-            raise ValueError("need at least one candidate, each >= 1")
-        return tuple(sorted(set(v)))
 
 
 @dataclass

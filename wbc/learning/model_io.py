@@ -1,8 +1,13 @@
 """Saving and loading learned models: a versioned JSON file.
 
 Learning (teaching, GMR, fitting) and execution (the control loop) can then run at
-different times and in different processes.  A stage file holds everything needed
-to run it, and to show how it was learned::
+different times and in different processes.  This module holds the file itself
+(the versioned envelope, written atomically, read with clear errors), the DMP
+files (:func:`save_dmp`, :func:`load_dmp`) and the readers of the parts of a stage
+file; a stage writes and reads itself with them
+(:meth:`wbc.learning.stage.StagePrimitive.to_dict`, :func:`wbc.learning.stage.save_stage`,
+:func:`wbc.learning.stage.load_stage`).  A stage file holds everything needed to
+run it, and to show how it was learned::
 
     {
       "format": "wbc.learning.stage", "version": 1, "wbc_version": "0.1.0",
@@ -37,11 +42,12 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from wbc.config.learning import LearnConfig
 from wbc.errors import ConfigError
 from wbc.learning.dmp import DMP
 from wbc.learning.force import ForceDMP
 from wbc.learning.gmr_fusion import Fusion
-from wbc.learning.stage import LearnConfig, StagePrimitive, StageTask
+from wbc.learning.stage_data import StageTask
 
 STAGE_FORMAT = "wbc.learning.stage"
 DMP_FORMAT = "wbc.learning.dmp"
@@ -58,7 +64,7 @@ def _wbc_version() -> str:
         return "unknown"
 
 
-def _write_json(data: dict[str, Any], path: Path) -> Path:
+def write_model_file(data: dict[str, Any], path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -72,7 +78,7 @@ def _write_json(data: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def _read_json(path: Path, fmt: str) -> dict[str, Any]:
+def read_model_file(path: Path, fmt: str) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError("file not found", file=path)
     try:
@@ -98,7 +104,7 @@ def _read_json(path: Path, fmt: str) -> dict[str, Any]:
     return data
 
 
-def _dmp_from(data: Any, path: Path, field: str, force: bool = False) -> DMP:
+def dmp_from_data(data: Any, path: Path, field: str, force: bool = False) -> DMP:
     if not isinstance(data, dict):
         raise ConfigError("expected a DMP object", file=path, field=field, value=data,
                           has_value=True)
@@ -114,24 +120,27 @@ def _dmp_from(data: Any, path: Path, field: str, force: bool = False) -> DMP:
     return dmp
 
 
+def header(fmt: str) -> dict[str, Any]:
+    """The first entries of a model file: ``format``, ``version``, who wrote it and when."""
+    return {"format": fmt, "version": VERSION, "wbc_version": _wbc_version(),
+            "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+
+
 # -------------------------------------------------------------------------- DMPs
 def save_dmp(dmp: DMP, path: str | Path) -> Path:
     """Write one DMP (or force DMP) to a versioned JSON file."""
-    data = {"format": DMP_FORMAT, "version": VERSION, "wbc_version": _wbc_version(),
-            "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "dmp": dmp.to_dict()}
-    return _write_json(data, Path(path))
+    return write_model_file({**header(DMP_FORMAT), "dmp": dmp.to_dict()}, Path(path))
 
 
 def load_dmp(path: str | Path) -> DMP:
     """Read a file written by :func:`save_dmp`."""
     path = Path(path)
-    data = _read_json(path, DMP_FORMAT)
-    return _dmp_from(data.get("dmp"), path, "dmp")
+    data = read_model_file(path, DMP_FORMAT)
+    return dmp_from_data(data.get("dmp"), path, "dmp")
 
 
-# ------------------------------------------------------------------------ stages
-def _task_to_dict(task: StageTask) -> dict[str, Any]:
+# ------------------------------------------------------- the parts of a stage file
+def task_to_dict(task: StageTask) -> dict[str, Any]:
     def arr(v: Any) -> Any:
         return None if v is None else np.asarray(v, dtype=float).tolist()
 
@@ -142,7 +151,7 @@ def _task_to_dict(task: StageTask) -> dict[str, Any]:
             "force_goal": task.force_goal}
 
 
-def _task_from_dict(data: Any, path: Path, field: str) -> StageTask:
+def task_from_dict(data: Any, path: Path, field: str) -> StageTask:
     if not isinstance(data, dict):
         raise ConfigError("expected a task object", file=path, field=field)
 
@@ -173,86 +182,22 @@ def _task_from_dict(data: Any, path: Path, field: str) -> StageTask:
                      force_goal=None if fg is None else float(fg))
 
 
-def stage_to_dict(stage: StagePrimitive) -> dict[str, Any]:
-    """The JSON-able form of a stage (see the module docstring)."""
-    task = stage.task
-    ori = None
-    if stage.orientation is not None:
-        ori = {"start": task.start_orientation.tolist(),  # type: ignore[union-attr]
-               "goal": task.goal_orientation.tolist()}  # type: ignore[union-attr]
-    return {
-        "format": STAGE_FORMAT, "version": VERSION, "wbc_version": _wbc_version(),
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "kind": stage.kind, "duration": stage.duration,
-        "dmps": {"position": stage.position.to_dict(),
-                 "orientation": None if stage.orientation is None else stage.orientation.to_dict(),
-                 "force": None if stage.force is None else stage.force.to_dict()},
-        "orientation": ori,
-        "carry_orientation": None if task.orientation is None else task.orientation.tolist(),
-        "chart_reference": (None if stage.chart_reference is None
-                            else stage.chart_reference.tolist()),
-        "task": _task_to_dict(task),
-        "learned_task": _task_to_dict(stage.learned_task),
-        "config": stage.config.model_dump(mode="json"),
-        "fusion": None if stage.fusion is None else stage.fusion.to_dict(),
-    }
-
-
-def stage_from_dict(data: dict[str, Any], path: str | Path = "<dict>") -> StagePrimitive:
-    """Rebuild a stage from :func:`stage_to_dict`'s output; ConfigError on bad data."""
-    path = Path(path)
-    kind = data.get("kind")
-    if kind not in ("move", "carry"):
-        raise ConfigError("expected 'move' or 'carry'", file=path, field="kind", value=kind,
-                          has_value=True)
-    dmps = data.get("dmps")
-    if not isinstance(dmps, dict):
-        raise ConfigError("missing the DMPs", file=path, field="dmps")
-    position = _dmp_from(dmps.get("position"), path, "dmps.position")
-    orientation = (None if dmps.get("orientation") is None
-                   else _dmp_from(dmps["orientation"], path, "dmps.orientation"))
-    force = (None if dmps.get("force") is None
-             else _dmp_from(dmps["force"], path, "dmps.force", force=True))
+def config_from_data(data: Any, path: Path, field: str = "config") -> LearnConfig:
+    """The :class:`LearnConfig` stored in a model file; ConfigError naming the field."""
     try:
-        config = LearnConfig.model_validate(data.get("config") or {})
+        return LearnConfig.model_validate(data or {})
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err.get("loc", ()))
-        raise ConfigError(err.get("msg", "invalid"), file=path, field=f"config.{loc}",
+        raise ConfigError(err.get("msg", "invalid"), file=path, field=f"{field}.{loc}",
                           value=err.get("input"), has_value=True) from None
-    fusion = None
-    if data.get("fusion") is not None:
-        try:
-            fusion = Fusion.from_dict(data["fusion"])
-        except KeyError as exc:
-            raise ConfigError("missing key", file=path,
-                              field=f"fusion.{exc.args[0]}") from None
-        except (TypeError, ValueError, np.linalg.LinAlgError) as exc:
-            raise ConfigError(str(exc), file=path, field="fusion") from None
-    ori = data.get("orientation")
-    if orientation is not None and not isinstance(ori, dict):
-        raise ConfigError("a move stage with an orientation DMP needs start and goal",
-                          file=path, field="orientation")
+
+
+def fusion_from_data(data: Any, path: Path, field: str = "fusion") -> Fusion:
+    """The GMR :class:`Fusion` stored in a model file; ConfigError naming the field."""
     try:
-        stage = StagePrimitive(
-            kind, position, orientation=orientation, force=force,  # type: ignore[arg-type]
-            start_orientation=None if orientation is None else ori["start"],  # type: ignore
-            goal_orientation=None if orientation is None else ori["goal"],  # type: ignore
-            carry_orientation=data.get("carry_orientation"), fusion=fusion,
-            chart_reference=data.get("chart_reference"), config=config)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ConfigError(f"inconsistent stage: {exc}", file=path) from None
-    if data.get("learned_task") is not None:
-        stage.learned_task = _task_from_dict(data["learned_task"], path, "learned_task")
-    return stage
-
-
-def save_stage(stage: StagePrimitive, path: str | Path) -> Path:
-    """Write a learned stage primitive to ``path`` (JSON, versioned, written atomically)."""
-    return _write_json(stage_to_dict(stage), Path(path))
-
-
-def load_stage(path: str | Path) -> StagePrimitive:
-    """Read a stage written by :func:`save_stage`, ready to :meth:`~StagePrimitive.step`."""
-    path = Path(path)
-    return stage_from_dict(_read_json(path, STAGE_FORMAT), path)
+        return Fusion.from_dict(data)
+    except KeyError as exc:
+        raise ConfigError("missing key", file=path, field=f"{field}.{exc.args[0]}") from None
+    except (TypeError, ValueError, np.linalg.LinAlgError) as exc:
+        raise ConfigError(str(exc), file=path, field=field) from None

@@ -10,144 +10,61 @@
   orientation is held constant (the paper keeps it constant; the QP tracks it): the
   average of the demonstrations, or the one given to :meth:`StagePrimitive.reset`.
 
-Learning (:meth:`StagePrimitive.learn`, :func:`learn_carry`, :func:`learn_move`):
-the demonstrations are fused by GMR (:mod:`wbc.learning.gmr_fusion`; the fusion,
-with its covariance, is kept as ``stage.fusion``) and each DMP is fitted on the GMR
-mean with its exact derivatives.  The nominal duration ``tau`` is the mean duration
-of the demonstrations.
+Learning (:meth:`StagePrimitive.learn`, :func:`learn_carry`, :func:`learn_move`,
+done by :mod:`wbc.learning.learn`): the demonstrations are fused by GMR
+(:mod:`wbc.learning.gmr_fusion`; the fusion, with its covariance, is kept as
+``stage.fusion``) and each DMP is fitted on the GMR mean with its exact
+derivatives.  The nominal duration ``tau`` is the mean duration of the
+demonstrations.
 
 Execution: :meth:`StagePrimitive.step` once per control tick returns a
 :class:`StageSample` (targets in world frame, SI units); :meth:`pause` /
 :meth:`resume` stop and restart every DMP of the stage at one phase (a smooth time
 warp); :meth:`rollout` gives the whole trajectory at once.  Generalisation:
 :meth:`reset` with a new start, goal, force goal, orientation or duration.
+Files: :meth:`StagePrimitive.save` / :func:`load_stage` (the format is
+:mod:`wbc.learning.model_io`'s).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field
 
+from wbc.config.learning import LearnConfig
+from wbc.errors import ConfigError
 from wbc.learning import orientation as so3
 from wbc.learning._blas import single_thread_blas
-from wbc.learning.canonical import ALPHA_PHASE
 from wbc.learning.demos import Demonstration, as_demonstrations
-from wbc.learning.dmp import (
-    ALPHA_GOAL,
-    AMPLITUDE_TOL,
-    DEFAULT_D,
-    DMP,
-    FitMethod,
-    PhaseStepper,
-    Scaling,
+from wbc.learning.dmp import DMP
+from wbc.learning.force import ForceDMP
+from wbc.learning.gmr_fusion import Fusion
+from wbc.learning.learn import learn_parts
+from wbc.learning.model_io import (
+    STAGE_FORMAT,
+    config_from_data,
+    dmp_from_data,
+    fusion_from_data,
+    header,
+    read_model_file,
+    task_from_dict,
+    task_to_dict,
+    write_model_file,
 )
-from wbc.learning.force import DEFAULT_N, ForceDMP
-from wbc.learning.gmr_fusion import Fusion, FusionConfig, fuse
+from wbc.learning.stage_data import StageKind, StageSample, StageTask, StageTrajectory
+from wbc.learning.stepper import PhaseStepper
 
-StageKind = Literal["move", "carry"]
+__all__ = ["LearnConfig", "StageKind", "StagePrimitive", "StageSample", "StageTask",
+           "StageTrajectory", "learn_carry", "learn_move", "load_stage", "save_stage",
+           "stage_from_dict", "stage_to_dict"]
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
-#: largest rotation from the average orientation accepted in Move demonstrations
-MAX_CHART_ANGLE = 0.9 * math.pi
-
-
-class LearnConfig(BaseModel):
-    """How a stage is learned (loadable from YAML with ``wbc.config.load_model``).
-
-    Defaults are the paper's (Appendix C): ``D = N = 25``, ``K = M = 25^2/4``,
-    40 basis functions.
-    """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    n_basis: int = Field(default=40, ge=2)
-    #: damping and stiffness of the motion DMPs (A10); K = D^2/4 if None
-    D: float = Field(default=DEFAULT_D, gt=0.0)
-    K: float | None = Field(default=None, gt=0.0)
-    #: damping N and stiffness M of the force DMP (A11); M = N^2/4 if None
-    force_N: float = Field(default=DEFAULT_N, gt=0.0)
-    force_M: float | None = Field(default=None, gt=0.0)
-    alpha_phase: float = Field(default=ALPHA_PHASE, gt=0.0)
-    alpha_goal: float = Field(default=ALPHA_GOAL, gt=0.0)
-    moving_goal: bool = True
-    position_scaling: Scaling = "axis"
-    orientation_scaling: Scaling = "axis"
-    amplitude_tol: float = Field(default=AMPLITUDE_TOL, ge=0.0, lt=1.0)
-    fit_method: FitMethod = "rollout"
-    fusion: FusionConfig = FusionConfig()
-
-
-@dataclass(frozen=True)
-class StageTask:
-    """Where and how a stage runs: the generalisation parameters.
-
-    ``start``/``goal`` [m] world; ``duration`` [s] (= ``tau``); Move: ``start_orientation``
-    and ``goal_orientation`` (unit quaternions, scalar last); Carry: ``orientation``
-    (held constant, None if unknown) and ``force_start``/``force_goal`` [N].
-    """
-
-    start: NDArray[np.float64]
-    goal: NDArray[np.float64]
-    duration: float
-    start_orientation: NDArray[np.float64] | None = None
-    goal_orientation: NDArray[np.float64] | None = None
-    orientation: NDArray[np.float64] | None = None
-    force_start: float | None = None
-    force_goal: float | None = None
-
-
-@dataclass(slots=True)
-class StageSample:
-    """The targets of one control tick (world frame, SI units).
-
-    ``t`` is wall-clock time since :meth:`StagePrimitive.reset` [s] (pauses included),
-    ``progress`` the phase time over the duration (0 at start, 1 at the nominal end),
-    ``phase`` the ``s`` of (A3), ``speed`` the time-scaling factor (1 running, 0
-    paused).  ``quaternion`` is scalar-last; ``force*`` are None for a Move stage.
-    Arrays are fresh per tick except the constant ones of a Carry stage (the held
-    orientation and zero angular rates), which are read-only.
-    """
-
-    t: float
-    progress: float
-    phase: float
-    speed: float
-    finished: bool
-    position: NDArray[np.float64]
-    velocity: NDArray[np.float64]
-    acceleration: NDArray[np.float64]
-    quaternion: NDArray[np.float64] | None
-    angular_velocity: NDArray[np.float64]
-    angular_acceleration: NDArray[np.float64]
-    force: float | None = None
-    force_rate: float | None = None
-    force_acceleration: float | None = None
-
-
-@dataclass(frozen=True)
-class StageTrajectory:
-    """A whole rollout: arrays over ``t`` [s] (``(n,)``, ``(n, 3)``, ``(n, 4)``)."""
-
-    t: NDArray[np.float64]
-    progress: NDArray[np.float64]
-    phase: NDArray[np.float64]
-    position: NDArray[np.float64]
-    velocity: NDArray[np.float64]
-    acceleration: NDArray[np.float64]
-    quaternion: NDArray[np.float64] | None
-    angular_velocity: NDArray[np.float64]
-    angular_acceleration: NDArray[np.float64]
-    force: NDArray[np.float64] | None = None
-    force_rate: NDArray[np.float64] | None = None
-    force_acceleration: NDArray[np.float64] | None = None
 
 
 class StagePrimitive:
@@ -218,80 +135,15 @@ class StagePrimitive:
 
         ``demos``: :class:`Demonstration` objects or tuples ``(t, position, quaternion,
         force)`` (validated like files).  Carry needs ``force``; Move learns orientation
-        when every demo has quaternions.  BLAS runs single-threaded meanwhile
-        (:mod:`wbc.learning._blas`).
+        when every demo has quaternions (:func:`wbc.learning.learn.learn_parts`).  BLAS
+        runs single-threaded meanwhile (:mod:`wbc.learning._blas`).
         """
         with single_thread_blas():
-            return cls._learn(kind, demos, config or LearnConfig())
-
-    @classmethod
-    def _learn(cls, kind: StageKind, demos: Sequence[Demonstration | Sequence[Any]],
-               cfg: LearnConfig) -> StagePrimitive:
-        demos = as_demonstrations(demos)
-        if not demos:
-            raise ValueError("need at least one demonstration")
-        have_q = [d.quaternion is not None for d in demos]
-        if kind == "carry":
-            missing = [d.source or str(i) for i, d in enumerate(demos) if d.force is None]
-            if missing:
-                raise ValueError(f"a carry stage needs the force column; missing in {missing}")
-        elif kind != "move":
-            raise ValueError(f"kind must be 'move' or 'carry', got {kind!r}")
-        if kind == "move" and any(have_q) and not all(have_q):
-            raise ValueError("either every move demonstration has quaternions or none has")
-
-        def motion_dmp(names: Sequence[str], scaling: Scaling) -> DMP:
-            return DMP(3, n_basis=cfg.n_basis, D=cfg.D, K=cfg.K, alpha_phase=cfg.alpha_phase,
-                       alpha_goal=cfg.alpha_goal, moving_goal=cfg.moving_goal, scaling=scaling,
-                       amplitude_tol=cfg.amplitude_tol, names=names)
-
-        position = motion_dmp(("x", "y", "z"), cfg.position_scaling)
-        if kind == "carry":
-            series = [(d.t, d.signals(with_force=True)) for d in demos]
-            fusion = fuse(series, names=("x", "y", "z", "f"), config=cfg.fusion)
-            mean, d1, d2 = fusion.derivatives()
-            t = fusion.t
-            position.fit(t, mean[:, :3], d1[:, :3], d2[:, :3], method=cfg.fit_method)
-            force = ForceDMP(N=cfg.force_N, M=cfg.force_M, n_basis=cfg.n_basis,
-                             alpha_phase=cfg.alpha_phase, alpha_goal=cfg.alpha_goal,
-                             moving_goal=cfg.moving_goal, amplitude_tol=cfg.amplitude_tol)
-            force.fit(t, mean[:, 3:], d1[:, 3:], d2[:, 3:], method=cfg.fit_method)
-            carry_q = None
-            if all(have_q):
-                carry_q = so3.mean(np.vstack([d.quaternion for d in demos]))  # type: ignore[misc]
-            return cls("carry", position, force=force, carry_orientation=carry_q,
-                       fusion=fusion, config=cfg)
-
-        if not all(have_q):
-            series = [(d.t, d.position) for d in demos]
-            fusion = fuse(series, names=("x", "y", "z"), config=cfg.fusion)
-            mean, d1, d2 = fusion.derivatives()
-            position.fit(fusion.t, mean, d1, d2, method=cfg.fit_method)
-            return cls("move", position, fusion=fusion, config=cfg)
-
-        quats = [d.quaternion for d in demos]
-        ref = so3.mean(np.vstack(quats))  # type: ignore[arg-type]
-        ref_chart = so3.OrientationChart(ref)
-        series = []
-        for d in demos:
-            r = ref_chart.to_chart(d.quaternion)
-            worst = int(np.argmax(np.linalg.norm(r, axis=1)))
-            if np.linalg.norm(r[worst]) > MAX_CHART_ANGLE:
-                raise ValueError(f"{d.source or 'a demonstration'}: orientation at sample "
-                                 f"{worst} is {math.degrees(np.linalg.norm(r[worst])):.0f} deg "
-                                 "from the average; the log-map chart needs < 162 deg")
-            series.append((d.t, np.column_stack([d.position, r])))
-        fusion = fuse(series, names=("x", "y", "z", "rx", "ry", "rz"), config=cfg.fusion)
-        mean, d1, d2 = fusion.derivatives()
-        t = fusion.t
-        position.fit(t, mean[:, :3], d1[:, :3], d2[:, :3], method=cfg.fit_method)
-        q_path = ref_chart.from_chart(mean[:, 3:])
-        start_q = q_path[0]
-        r_start = so3.OrientationChart(start_q).to_chart(q_path)
-        orientation = motion_dmp(("rx", "ry", "rz"), cfg.orientation_scaling)
-        orientation.fit(t, r_start, method=cfg.fit_method)
-        return cls("move", position, orientation=orientation, start_orientation=start_q,
-                   goal_orientation=q_path[-1], fusion=fusion, chart_reference=ref, config=cfg)
+            p = learn_parts(kind, demos, config or LearnConfig())
+        return cls(p.kind, p.position, orientation=p.orientation,
+                   start_orientation=p.start_orientation, goal_orientation=p.goal_orientation,
+                   force=p.force, carry_orientation=p.carry_orientation, fusion=p.fusion,
+                   chart_reference=p.chart_reference, config=p.config)
 
     # ------------------------------------------------------------------ the task
     @property
@@ -482,17 +334,77 @@ class StagePrimitive:
                                       f"{len(self.fusion.durations)} demonstrations "
                                       f"({self.fusion.n_components} components)")
 
-    def save(self, path: str | Path) -> Path:
-        """Write the learned model (see :mod:`wbc.learning.model_io`)."""
-        from wbc.learning.model_io import save_stage
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-able form of the stage (the layout of :mod:`wbc.learning.model_io`)."""
+        task = self.task
+        ori = None
+        if self.orientation is not None:
+            ori = {"start": task.start_orientation.tolist(),  # type: ignore[union-attr]
+                   "goal": task.goal_orientation.tolist()}  # type: ignore[union-attr]
+        return {
+            **header(STAGE_FORMAT),
+            "kind": self.kind, "duration": self.duration,
+            "dmps": {"position": self.position.to_dict(),
+                     "orientation": (None if self.orientation is None
+                                     else self.orientation.to_dict()),
+                     "force": None if self.force is None else self.force.to_dict()},
+            "orientation": ori,
+            "carry_orientation": None if task.orientation is None else task.orientation.tolist(),
+            "chart_reference": (None if self.chart_reference is None
+                                else self.chart_reference.tolist()),
+            "task": task_to_dict(task),
+            "learned_task": task_to_dict(self.learned_task),
+            "config": self.config.model_dump(mode="json"),
+            "fusion": None if self.fusion is None else self.fusion.to_dict(),
+        }
 
-        return save_stage(self, path)
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], path: str | Path = "<dict>") -> StagePrimitive:
+        """Rebuild a stage from :meth:`to_dict`'s output; ConfigError (naming ``path``
+        and the field) on bad data."""
+        path = Path(path)
+        kind = data.get("kind")
+        if kind not in ("move", "carry"):
+            raise ConfigError("expected 'move' or 'carry'", file=path, field="kind",
+                              value=kind, has_value=True)
+        dmps = data.get("dmps")
+        if not isinstance(dmps, dict):
+            raise ConfigError("missing the DMPs", file=path, field="dmps")
+        position = dmp_from_data(dmps.get("position"), path, "dmps.position")
+        orientation = (None if dmps.get("orientation") is None
+                       else dmp_from_data(dmps["orientation"], path, "dmps.orientation"))
+        force = (None if dmps.get("force") is None
+                 else dmp_from_data(dmps["force"], path, "dmps.force", force=True))
+        config = config_from_data(data.get("config"), path)
+        fusion = (None if data.get("fusion") is None
+                  else fusion_from_data(data["fusion"], path))
+        ori = data.get("orientation")
+        if orientation is not None and not isinstance(ori, dict):
+            raise ConfigError("a move stage with an orientation DMP needs start and goal",
+                              file=path, field="orientation")
+        try:
+            stage = cls(
+                kind, position, orientation=orientation, force=force,  # type: ignore[arg-type]
+                start_orientation=None if orientation is None else ori["start"],  # type: ignore
+                goal_orientation=None if orientation is None else ori["goal"],  # type: ignore
+                carry_orientation=data.get("carry_orientation"), fusion=fusion,
+                chart_reference=data.get("chart_reference"), config=config)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"inconsistent stage: {exc}", file=path) from None
+        if data.get("learned_task") is not None:
+            stage.learned_task = task_from_dict(data["learned_task"], path, "learned_task")
+        return stage
+
+    def save(self, path: str | Path) -> Path:
+        """Write the learned model (JSON, versioned, written atomically)."""
+        return write_model_file(self.to_dict(), Path(path))
 
     @classmethod
     def load(cls, path: str | Path) -> StagePrimitive:
-        from wbc.learning.model_io import load_stage
-
-        return load_stage(path)
+        """Read a stage written by :meth:`save`, ready to :meth:`step`."""
+        path = Path(path)
+        return cls.from_dict(read_model_file(path, STAGE_FORMAT), path)
 
     def __repr__(self) -> str:
         parts = [f"position={self.position.n_dims}-D"]
@@ -518,3 +430,23 @@ def learn_move(demos: Sequence[Demonstration | Sequence[Any]],
                config: LearnConfig | None = None) -> StagePrimitive:
     """Learn a Move stage (EE pose) from demonstrations in one call (see :func:`learn_carry`)."""
     return StagePrimitive.learn("move", demos, config)
+
+
+def stage_to_dict(stage: StagePrimitive) -> dict[str, Any]:
+    """The JSON-able form of a stage (:meth:`StagePrimitive.to_dict`)."""
+    return stage.to_dict()
+
+
+def stage_from_dict(data: dict[str, Any], path: str | Path = "<dict>") -> StagePrimitive:
+    """Rebuild a stage from :func:`stage_to_dict`'s output; ConfigError on bad data."""
+    return StagePrimitive.from_dict(data, path)
+
+
+def save_stage(stage: StagePrimitive, path: str | Path) -> Path:
+    """Write a learned stage primitive to ``path`` (JSON, versioned, written atomically)."""
+    return stage.save(path)
+
+
+def load_stage(path: str | Path) -> StagePrimitive:
+    """Read a stage written by :func:`save_stage`, ready to :meth:`~StagePrimitive.step`."""
+    return StagePrimitive.load(path)
