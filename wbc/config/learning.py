@@ -19,9 +19,10 @@ place the learning modules read them from; :mod:`wbc.learning.canonical` and
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import ConfigDict, Field, field_validator
+import numpy as np
+from pydantic import ConfigDict, Field, field_validator, model_validator
 
 from wbc.config.base import Strict
 
@@ -42,6 +43,14 @@ FIT_TAIL: float = 0.5
 #: ridge of the normal equations, relative to their mean diagonal
 FIT_RIDGE: float = 1e-10
 
+#: bounds that keep a model file's numbers where the equations stay finite (a file
+#: with ``n_basis: 1e9`` would allocate ~24 GB; ``alpha_phase: 0`` makes (A5) 0/0)
+MAX_BASIS = 1000
+MAX_DIMS = 1000
+MAX_ALPHA_PHASE = 20.0  # s = 2e-9 at the nominal end
+MAX_MAGNITUDE = 1e15    # any stored coordinate, amplitude or weight
+MAX_OUT = 100_000       # fused samples
+
 Scaling = Literal["axis", "similarity"]
 FitMethod = Literal["rollout", "lstsq", "lwr"]
 
@@ -55,17 +64,17 @@ class FusionConfig(Strict):
     n_components: int | Literal["bic"] = "bic"
     #: tried in increasing order; the search stops after ``bic_patience`` candidates
     #: in a row fail to lower the best BIC
-    bic_candidates: tuple[int, ...] = tuple(range(2, 16))
+    bic_candidates: tuple[int, ...] = Field(default=tuple(range(2, 16)), max_length=100)
     bic_patience: int = Field(default=2, ge=1)
     #: EM tolerance while screening BIC candidates; the winner is then refined to ``tol``
     bic_tol: float = Field(default=1e-2, gt=0.0)
     #: points per demonstration fed to EM (uniform in normalised time); None: all
-    samples_per_demo: int | None = Field(default=150, ge=10)
+    samples_per_demo: int | None = Field(default=150, ge=10, le=MAX_OUT)
     #: each demonstration is held at its first and last values for this fraction of its
     #: duration before and after (in normalised time) while fitting the mixture
     hold: float = Field(default=0.05, ge=0.0, le=1.0)
     #: points of the fused trajectory; None: the median length of the demonstrations
-    n_out: int | None = Field(default=None, ge=10)
+    n_out: int | None = Field(default=None, ge=10, le=MAX_OUT)
     #: covariance floor, in units of each signal's standard deviation squared
     reg_covar: float = Field(default=1e-6, gt=0.0)
     max_iter: int = Field(default=200, ge=1)
@@ -75,15 +84,15 @@ class FusionConfig(Strict):
     @field_validator("n_components")
     @classmethod
     def _positive(cls, v: int | str) -> int | str:
-        if isinstance(v, int) and v < 1:
-            raise ValueError("must be at least 1 (or 'bic')")
+        if isinstance(v, int) and not 1 <= v <= 1000:
+            raise ValueError("must be in [1, 1000] (or 'bic')")
         return v
 
     @field_validator("bic_candidates")
     @classmethod
     def _candidates(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        if not v or min(v) < 1:
-            raise ValueError("need at least one candidate, each >= 1")
+        if not v or min(v) < 1 or max(v) > 1000:
+            raise ValueError("need at least one candidate, each in [1, 1000]")
         return tuple(sorted(set(v)))
 
 
@@ -96,18 +105,103 @@ class LearnConfig(Strict):
 
     model_config = ConfigDict(frozen=True)
 
-    n_basis: int = Field(default=40, ge=2)
+    n_basis: int = Field(default=40, ge=2, le=MAX_BASIS)
     #: damping and stiffness of the motion DMPs (A10); K = D^2/4 if None
     D: float = Field(default=DEFAULT_D, gt=0.0)
     K: float | None = Field(default=None, gt=0.0)
     #: damping N and stiffness M of the force DMP (A11); M = N^2/4 if None
     force_N: float = Field(default=DEFAULT_N, gt=0.0)
     force_M: float | None = Field(default=None, gt=0.0)
-    alpha_phase: float = Field(default=ALPHA_PHASE, gt=0.0)
-    alpha_goal: float = Field(default=ALPHA_GOAL, gt=0.0)
+    alpha_phase: float = Field(default=ALPHA_PHASE, gt=0.0, le=MAX_ALPHA_PHASE)
+    alpha_goal: float = Field(default=ALPHA_GOAL, gt=0.0, le=1e3)
     moving_goal: bool = True
     position_scaling: Scaling = "axis"
     orientation_scaling: Scaling = "axis"
     amplitude_tol: float = Field(default=AMPLITUDE_TOL, ge=0.0, lt=1.0)
     fit_method: FitMethod = "rollout"
     fusion: FusionConfig = FusionConfig()
+
+
+# ----------------------------------------------------------------- model files
+
+Finite = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
+Positive = Annotated[float, Field(gt=0.0, le=MAX_MAGNITUDE)]
+
+
+class DMPModel(Strict):
+    """One DMP entry of a model file (:meth:`wbc.learning.dmp.DMP.to_dict`), checked
+    before anything is allocated: sizes bounded, gains positive, shapes consistent."""
+
+    type: Literal["dmp", "force"] = "dmp"
+    n_dims: int = Field(ge=1, le=MAX_DIMS)
+    names: list[str]
+    n_basis: int = Field(ge=2, le=MAX_BASIS)
+    overlap: float = Field(gt=0.0, lt=1.0)
+    D: float = Field(gt=0.0, le=1e4)
+    K: float = Field(gt=0.0, le=1e8)
+    alpha_phase: float = Field(gt=0.0, le=MAX_ALPHA_PHASE)
+    alpha_goal: float = Field(gt=0.0, le=1e3)
+    moving_goal: bool
+    scaling: Scaling
+    amplitude_tol: float = Field(ge=0.0, lt=1.0)
+    fitted: bool
+    weights: list[list[Annotated[float, Field(ge=-1e12, le=1e12)]]]
+    fit_start: list[Finite]
+    fit_goal: list[Finite]
+    fit_span: list[Positive]
+    goal_scaled: list[bool]
+    fit_amplitude: list[Finite]
+    start: list[Finite]
+    goal: list[Finite]
+    tau: float = Field(ge=1e-3, le=1e6)
+
+    @model_validator(mode="after")
+    def _shapes(self) -> DMPModel:
+        n = self.n_dims
+        for name in ("names", "fit_start", "fit_goal", "fit_span", "goal_scaled",
+                     "fit_amplitude", "start", "goal"):
+            got = len(getattr(self, name))
+            if got != n:
+                raise ValueError(f"{name} has {got} entries, n_dims is {n}")
+        if len(self.weights) != n or any(len(r) != self.n_basis for r in self.weights):
+            shape = (len(self.weights), sorted({len(r) for r in self.weights}))
+            raise ValueError(f"weights must be {n} rows of n_basis = {self.n_basis} numbers, "
+                             f"got {shape[0]} rows of {shape[1]}")
+        if any(a == 0.0 for a, s in zip(self.fit_amplitude, self.goal_scaled, strict=True)
+               if not s):
+            raise ValueError("fit_amplitude is 0 for a dimension that is not goal-scaled")
+        return self
+
+
+class FusionModel(Strict):
+    """The GMR fusion entry of a model file (:meth:`wbc.learning.gmr_fusion.Fusion.to_dict`):
+    a mixture over ``(u, signals)`` whose covariances must be symmetric positive definite."""
+
+    names: list[str] = Field(min_length=1, max_length=MAX_DIMS)
+    n_out: int = Field(ge=2, le=MAX_OUT)
+    duration: float = Field(gt=0.0, le=1e6)
+    durations: list[Annotated[float, Field(gt=0.0, le=1e6)]] = Field(min_length=1)
+    priors: list[Annotated[float, Field(ge=0.0, le=1.0)]] = Field(min_length=1, max_length=1000)
+    means: list[list[Finite]]
+    covariances: list[list[list[Finite]]]
+    bic: dict[str, float] = {}
+
+    @model_validator(mode="after")
+    def _mixture(self) -> FusionModel:
+        k, d = len(self.priors), len(self.names) + 1
+        if sum(self.priors) <= 0.0:
+            raise ValueError("the priors sum to 0")
+        if len(self.means) != k or any(len(m) != d for m in self.means):
+            raise ValueError(f"means must be {k} rows of {d} numbers (u and the signals)")
+        if len(self.covariances) != k or any(len(c) != d or any(len(r) != d for r in c)
+                                            for c in self.covariances):
+            raise ValueError(f"covariances must be {k} matrices of {d}x{d}")
+        for i, c in enumerate(self.covariances):
+            a = np.asarray(c, dtype=float)
+            if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12 * float(np.abs(a).max() or 1.0)):
+                raise ValueError(f"covariance {i} is not symmetric")
+            try:
+                np.linalg.cholesky(a)
+            except np.linalg.LinAlgError:
+                raise ValueError(f"covariance {i} is not positive definite") from None
+        return self

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wbc.config.learning import ALPHA_PHASE
+from wbc.config.learning import ALPHA_PHASE, MAX_ALPHA_PHASE, MAX_BASIS
 
 
 class GaussianBasis:
@@ -38,8 +38,11 @@ class GaussianBasis:
 
     def __init__(self, n_basis: int = 40, alpha_phase: float = ALPHA_PHASE,
                  overlap: float = 0.5) -> None:
-        if int(n_basis) != n_basis or n_basis < 2:
-            raise ValueError(f"n_basis must be an integer >= 2, got {n_basis!r}")
+        if int(n_basis) != n_basis or not 2 <= n_basis <= MAX_BASIS:
+            raise ValueError(f"n_basis must be an integer in [2, {MAX_BASIS}], got {n_basis!r}")
+        if not (math.isfinite(alpha_phase) and 0.0 < alpha_phase <= MAX_ALPHA_PHASE):
+            raise ValueError(f"alpha_phase must lie in (0, {MAX_ALPHA_PHASE:g}], "
+                             f"got {alpha_phase!r}")
         if not 0.0 < overlap < 1.0:
             raise ValueError(f"overlap must lie in (0, 1), got {overlap!r}")
         self.n_basis = int(n_basis)

@@ -108,7 +108,7 @@ class Demonstration:
                                                       shape=(n, 4))
         frc = None
         if force is not None:
-            frc = np.asarray(force, dtype=float)
+            frc = np.asarray(force)
             if frc.ndim == 2 and frc.shape[1] == 1:
                 frc = frc[:, 0]
             frc = _array(frc, "force", src, ndim=1, shape=(n,))
@@ -136,7 +136,12 @@ class Demonstration:
 def _array(value: ArrayLike, name: str, src: str | None, *, ndim: int,
            shape: tuple[int, ...] | None = None) -> NDArray[np.float64]:
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        if raw.dtype.kind not in "fiu":  # booleans, complex, strings, objects, records
+            if raw.dtype.kind != "O":
+                raise TypeError(f"expected real numbers, got dtype {raw.dtype}")
+            raw = np.asarray(value, dtype=float)
+        arr = np.asarray(raw, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"not a numeric array: {exc}", file=src, field=f"array '{name}'") \
             from None
@@ -238,6 +243,14 @@ def _load_csv(path: Path, limits: DemoLimits | None) -> Demonstration:
     if header_at is None:
         raise ConfigError("no header line (expected column names such as t,x,y,z,...)",
                           file=path)
+    try:
+        return _parse_csv(path, lines, header_at, limits)
+    except csv.Error as exc:  # e.g. a NUL byte in the file
+        raise ConfigError(f"not a readable CSV file: {exc}", file=path) from None
+
+
+def _parse_csv(path: Path, lines: list[str], header_at: int,
+               limits: DemoLimits | None) -> Demonstration:
     header = [h.strip() for h in next(csv.reader([lines[header_at]]))]
     seen: set[str] = set()
     for h in header:
@@ -288,9 +301,13 @@ def _load_csv(path: Path, limits: DemoLimits | None) -> Demonstration:
 def _load_npz(path: Path, limits: DemoLimits | None) -> Demonstration:
     try:
         with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):  # a .npy renamed .npz: one bare array
+                raise ValueError("a single array, not an archive of named arrays")
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"not a readable .npz file: {exc}", file=path) from None
+    except Exception as exc:  # noqa: BLE001 - truncated/corrupt archives raise zipfile,
+        # zlib, EOF and value errors from deep inside numpy: all mean "not readable"
+        raise ConfigError(f"not a readable .npz file: {type(exc).__name__}: {exc}",
+                          file=path) from None
     for key in ("t", "position"):
         if key not in arrays:
             raise ConfigError(f"missing array; the file has {sorted(arrays)}", file=path,

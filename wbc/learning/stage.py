@@ -51,6 +51,7 @@ from wbc.learning.model_io import (
     dmp_from_data,
     fusion_from_data,
     header,
+    quaternion_from_data,
     read_model_file,
     task_from_dict,
     task_to_dict,
@@ -380,20 +381,26 @@ class StagePrimitive:
         fusion = (None if data.get("fusion") is None
                   else fusion_from_data(data["fusion"], path))
         ori = data.get("orientation")
-        if orientation is not None and not isinstance(ori, dict):
-            raise ConfigError("a move stage with an orientation DMP needs start and goal",
-                              file=path, field="orientation")
+        q_start = q_goal = None
+        if orientation is not None:
+            if not isinstance(ori, dict):
+                raise ConfigError("a move stage with an orientation DMP needs start and goal",
+                                  file=path, field="orientation")
+            q_start = quaternion_from_data(ori.get("start"), path, "orientation.start")
+            q_goal = quaternion_from_data(ori.get("goal"), path, "orientation.goal")
+        q_carry = quaternion_from_data(data.get("carry_orientation"), path, "carry_orientation")
+        q_ref = quaternion_from_data(data.get("chart_reference"), path, "chart_reference")
         try:
-            stage = cls(
-                kind, position, orientation=orientation, force=force,  # type: ignore[arg-type]
-                start_orientation=None if orientation is None else ori["start"],  # type: ignore
-                goal_orientation=None if orientation is None else ori["goal"],  # type: ignore
-                carry_orientation=data.get("carry_orientation"), fusion=fusion,
-                chart_reference=data.get("chart_reference"), config=config)
+            stage = cls(kind, position, orientation=orientation,
+                        force=force,  # type: ignore[arg-type]
+                        start_orientation=q_start, goal_orientation=q_goal,
+                        carry_orientation=q_carry, fusion=fusion, config=config,
+                        chart_reference=q_ref)
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"inconsistent stage: {exc}", file=path) from None
         if data.get("learned_task") is not None:
-            stage.learned_task = task_from_dict(data["learned_task"], path, "learned_task")
+            stage.learned_task = task_from_dict(data["learned_task"], path, "learned_task",
+                                                position.n_dims)
         return stage
 
     def save(self, path: str | Path) -> Path:
