@@ -126,9 +126,10 @@ def validated(model: type[M], data: Any, path: Path, field: str) -> M:
         return model.model_validate(data)
     except ValidationError as exc:
         err = validation_to_config_error(exc, path, data)
+    shown = str(err).endswith(f"(got {err.value!r})")
     raise ConfigError(err.reason, file=path,
                       field=f"{field}.{err.field}" if err.field else field,
-                      value=err.value, has_value=str(err).endswith(f"(got {err.value!r})")) from None
+                      value=err.value, has_value=shown) from None
 
 
 def dmp_from_data(data: Any, path: Path, field: str, force: bool = False) -> DMP:
