@@ -83,7 +83,7 @@ def test_rollout_solves_the_papers_equations() -> None:
     linear, so the error is O(dt^2): ~5e-5 of the range at 10 ms, 100 times less at 1 ms.
     """
     t, y = _curved()
-    dmp = DMP(3).fit(t, y)
+    dmp = DMP(3, goal_response="spring").fit(t, y)  # (A8-A10) alone
     dmp.configure(goal=dmp.goal + [0.05, -0.03, 0.02], start=dmp.start + 0.01)
     x0 = np.concatenate([dmp.start, np.zeros(3)])
     errs = []

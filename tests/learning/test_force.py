@@ -42,16 +42,41 @@ def test_heavier_box_new_force_goal_and_start_shift_the_profile() -> None:
 
 
 def test_new_force_goal_alone_ramps_smoothly_thanks_to_the_moving_goal() -> None:
-    """Fixed-amplitude force DMP, new goal only: peak |d²f/dt²| over the first 5 %."""
+    """Fixed-amplitude force DMP, new goal only, through the spring (A8-A10) alone:
+    peak |d²f/dt²| over the first 5 %."""
     t, _, f = _profiles()
     peaks = {}
     for moving in (True, False):
-        fd = ForceDMP(moving_goal=moving).fit(t, f)
+        fd = ForceDMP(moving_goal=moving, goal_response="spring").fit(t, f)
         fd.configure(goal=[30.0])
         roll = fd.rollout(0.001, t_end=2.0 * T)
         peaks[moving] = np.abs(roll.ydd[roll.t <= 0.05 * T, 0]).max()
         assert roll.y[-1, 0] == pytest.approx(30.0, abs=0.01)
     assert peaks[False] / peaks[True] > 8.0  # measured 9.3
+
+
+def test_new_force_goal_alone_is_reached_by_the_nominal_end_along_a_minimum_jerk() -> None:
+    """The default goal response of a fixed-amplitude dimension: the learned profile plus
+    a minimum-jerk transfer to the new goal, complete when the stage is finished
+    (through the spring alone it is still 2.5 % of the change short at t = tau)."""
+    t, _, f = _profiles()
+    base = ForceDMP().fit(t, f).rollout(0.001, t_end=2.0 * T)
+    lagging = ForceDMP(goal_response="spring").fit(t, f).configure(goal=[30.0])
+    fd = ForceDMP().fit(t, f).configure(goal=[30.0])
+    delta = 30.0 - f[-1]
+    roll = fd.rollout(0.001, t_end=2.0 * T)
+    u = np.clip(roll.t / T, 0.0, 1.0)
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    np.testing.assert_allclose(roll.y[:, 0] - base.y[:, 0], delta * mj, atol=2e-3 * delta)
+    at_end = int(round(T / 0.001))
+    assert abs(roll.y[at_end, 0] - 30.0) < 1e-3 * np.ptp(f)  # at the goal when finished
+    assert np.abs(roll.y[at_end:, 0] - 30.0).max() < 1e-3 * np.ptp(f)  # and it stays
+    spring = lagging.rollout(0.001, t_end=2.0 * T)
+    assert abs(spring.y[at_end, 0] - 30.0) > 0.02 * delta
+    # no start-up jump either: the first 5 % accelerate like the minimum jerk (60 u)
+    first = roll.t <= 0.05 * T
+    jump = np.abs(roll.ydd[first, 0] - base.ydd[first, 0]).max()
+    assert jump < 4.0 * delta / T**2
 
 
 def test_force_and_motion_share_one_phase_through_pause_and_resume() -> None:

@@ -40,6 +40,8 @@ AMPLITUDE_TOL: float = 0.5
 ROLLOUT_A6_WEIGHT: float = 1e-2
 #: the fit also asks the DMP to rest at the goal for this fraction of tau after the end
 FIT_TAIL: float = 0.5
+#: weight of each tail sample against one of the demonstration in the "rollout" fit
+FIT_TAIL_WEIGHT: float = 1.0
 #: ridge of the normal equations, relative to their mean diagonal
 FIT_RIDGE: float = 1e-10
 
@@ -53,6 +55,10 @@ MAX_OUT = 100_000       # fused samples
 
 Scaling = Literal["axis", "similarity"]
 FitMethod = Literal["rollout", "lstsq", "lwr"]
+#: the forcing term's function approximator (:mod:`wbc.learning.basis`)
+Approximator = Literal["rbfn", "lwr"]
+#: how a dimension of fixed amplitude follows a new goal (:mod:`wbc.learning.dmp`)
+GoalResponse = Literal["min_jerk", "spring"]
 
 
 class FusionConfig(Strict):
@@ -73,6 +79,9 @@ class FusionConfig(Strict):
     #: each demonstration is held at its first and last values for this fraction of its
     #: duration before and after (in normalised time) while fitting the mixture
     hold: float = Field(default=0.05, ge=0.0, le=1.0)
+    #: the fused mean is blended, over this fraction of the duration at each end, onto
+    #: the demonstrations' mean start and mean goal, at rest (0: GMR's mean as it is)
+    anchor: float = Field(default=0.0, ge=0.0, le=0.5)
     #: points of the fused trajectory; None: the median length of the demonstrations
     n_out: int | None = Field(default=None, ge=10, le=MAX_OUT)
     #: covariance floor, in units of each signal's standard deviation squared
@@ -119,6 +128,21 @@ class LearnConfig(Strict):
     orientation_scaling: Scaling = "axis"
     amplitude_tol: float = Field(default=AMPLITUDE_TOL, ge=0.0, lt=1.0)
     fit_method: FitMethod = "rollout"
+    #: the forcing term's function approximator: "rbfn" (A4) or "lwr" (local lines)
+    approximator: Approximator = "rbfn"
+    #: neighbouring basis functions cross at this value (the basis width, A5)
+    overlap: float = Field(default=0.5, gt=0.0, lt=1.0)
+    #: the fit also asks the DMP to rest at the goal for this fraction of tau after the end
+    tail: float = Field(default=FIT_TAIL, ge=0.0, le=5.0)
+    #: weight of each tail sample against one of the demonstration ("rollout" fit)
+    tail_weight: float = Field(default=FIT_TAIL_WEIGHT, ge=0.0, le=1e6)
+    #: regularisation: ridge of the normal equations (relative to their mean diagonal)
+    ridge: float = Field(default=FIT_RIDGE, ge=0.0, le=1.0)
+    #: regularisation: weight of the (A6) forcing residual in the "rollout" fit
+    a6_weight: float = Field(default=ROLLOUT_A6_WEIGHT, ge=0.0, le=1e6)
+    #: how a fixed-amplitude dimension follows a new goal: "min_jerk" (reached by the
+    #: nominal end) or "spring" (the moving goal (A8) alone)
+    goal_response: GoalResponse = "min_jerk"
     fusion: FusionConfig = FusionConfig()
 
 
@@ -154,19 +178,25 @@ class DMPModel(Strict):
     start: list[Finite]
     goal: list[Finite]
     tau: float = Field(ge=1e-3, le=1e6)
+    start_velocity: list[Finite] | None = None
+    goal_velocity: list[Finite] | None = None
+    approximator: Approximator = "rbfn"
+    #: files written before goal responses existed follow a new goal by the spring
+    goal_response: GoalResponse = "spring"
 
     @model_validator(mode="after")
     def _shapes(self) -> DMPModel:
         n = self.n_dims
         for name in ("names", "fit_start", "fit_goal", "fit_span", "goal_scaled",
-                     "fit_amplitude", "start", "goal"):
-            got = len(getattr(self, name))
-            if got != n:
-                raise ValueError(f"{name} has {got} entries, n_dims is {n}")
-        if len(self.weights) != n or any(len(r) != self.n_basis for r in self.weights):
+                     "fit_amplitude", "start", "goal", "start_velocity", "goal_velocity"):
+            v = getattr(self, name)
+            if v is not None and len(v) != n:
+                raise ValueError(f"{name} has {len(v)} entries, n_dims is {n}")
+        nf = self.n_basis * (2 if self.approximator == "lwr" else 1)
+        if len(self.weights) != n or any(len(r) != nf for r in self.weights):
             shape = (len(self.weights), sorted({len(r) for r in self.weights}))
-            raise ValueError(f"weights must be {n} rows of n_basis = {self.n_basis} numbers, "
-                             f"got {shape[0]} rows of {shape[1]}")
+            raise ValueError(f"weights must be {n} rows of {nf} numbers ({self.approximator}, "
+                             f"n_basis {self.n_basis}), got {shape[0]} rows of {shape[1]}")
         if any(a == 0.0 for a, s in zip(self.fit_amplitude, self.goal_scaled, strict=True)
                if not s):
             raise ValueError("fit_amplitude is 0 for a dimension that is not goal-scaled")

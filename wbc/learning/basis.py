@@ -8,6 +8,17 @@ come from the spacing: neighbouring Gaussians cross at ``overlap`` (0.5 by defau
 ``d_i = ln(1/overlap) / ((c_{i+1} - c_i) / 2)^2``; the last one reuses its
 neighbour's spacing.
 
+Two function approximators share the basis (``approximator``, as dmpbbo's
+``FunctionApproximatorRBFN`` and ``FunctionApproximatorLWR``):
+
+* ``"rbfn"`` (the paper's (A4)): a weight per basis function, ``m(s) = sum_i psi_i w_i``;
+* ``"lwr"``: a local line per basis function (locally weighted regression, Atkeson
+  and Schaal), ``m(s) = sum_i psi_i (w_i + v_i (s - c_i))``: twice the parameters,
+  and a curved forcing term needs fewer basis functions.
+
+Both are linear in their parameters: :meth:`GaussianBasis.features` is the design
+row (``N`` or ``2 N`` columns) every fit of :mod:`wbc.learning.dmp` solves over.
+
 The normalised mixture is evaluated as a softmax of ``-d_i (s - c_i)^2`` (shifting by
 the largest exponent), so it never divides 0 by 0 far from the centres, e.g. after the
 nominal end when ``s`` keeps decaying towards 0.
@@ -20,7 +31,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wbc.config.learning import ALPHA_PHASE, MAX_ALPHA_PHASE, MAX_BASIS
+from wbc.config.learning import ALPHA_PHASE, MAX_ALPHA_PHASE, MAX_BASIS, Approximator
 
 
 class GaussianBasis:
@@ -84,3 +95,26 @@ class GaussianBasis:
         dz = -2.0 * self.widths * diff
         de = e * (dz - np.sum(e * dz, axis=1, keepdims=True))
         return e, de
+
+    def n_features(self, approximator: Approximator = "rbfn") -> int:
+        """Parameters per dimension: ``N`` (``"rbfn"``) or ``2 N`` (``"lwr"``)."""
+        return self.n_basis * (2 if approximator == "lwr" else 1)
+
+    def features(self, s: ArrayLike, approximator: Approximator = "rbfn"
+                 ) -> NDArray[np.float64]:
+        """The design row of the mixture: ``psi_i`` (rbfn), then ``psi_i (s - c_i)`` (lwr)."""
+        psi = self.normalized(s)
+        if approximator == "rbfn":
+            return psi
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return np.hstack([psi, psi * (s[:, None] - self.centers)])
+
+    def features_with_derivative(self, s: ArrayLike, approximator: Approximator = "rbfn"
+                                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`features` and its derivative with respect to ``s``."""
+        psi, dpsi = self.normalized_with_derivative(s)
+        if approximator == "rbfn":
+            return psi, dpsi
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        diff = s[:, None] - self.centers
+        return np.hstack([psi, psi * diff]), np.hstack([dpsi, dpsi * diff + psi])

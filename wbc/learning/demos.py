@@ -16,7 +16,9 @@ CSV (``.csv``)
     column    unit      meaning
     ========  ========  ======================================================
     t         s         time, strictly increasing (any origin)
-    x, y, z   m         EE position, world frame                   (required)
+    x, y, z   m         EE position, world frame (required; or x, y for a
+                        planar position, or p0, p1, ... for any dimension,
+                        in the user's units)
     qx..qw    1         EE orientation, unit quaternion, scalar last
                         (all four or none; required for a "move" stage that
                         learns orientation)
@@ -34,10 +36,12 @@ NPZ (``.npz``)
 Validation (each failure is a :class:`wbc.errors.ConfigError` naming the file, the
 row/column and the value): missing columns, a cell that is not a number, NaN or
 inf, time not strictly increasing, fewer than ``min_samples`` samples, and unit
-slips caught by range checks: a position beyond ``max_position`` (3 m: a position in
-millimetres), a duration beyond ``max_duration`` (10 min: time in milliseconds), a
-force beyond ``max_force`` (1000 N), a quaternion whose norm is off by more than
-``quaternion_tol`` (quaternions within it are renormalised).  Quaternion signs are
+slips caught by range checks: a duration beyond ``max_duration`` (10 min: time in
+milliseconds), a quaternion whose norm is off by more than ``quaternion_tol``
+(quaternions within it are renormalised), and, where a robot's workspace is
+involved (an EE position ``x, y, z`` in metres: :data:`ROBOT_WORKSPACE`), a position
+beyond 3 m (a position in millimetres) or a force beyond 1000 N.  Positions of other
+dimensions, and arrays given from Python, are in the user's units.  Quaternion signs are
 made continuous along the path (``q`` and ``-q`` are the same orientation).
 """
 
@@ -63,19 +67,30 @@ FORMAT_LINE = "# wbc demonstration v1"
 
 @dataclass(frozen=True)
 class DemoLimits:
-    """Range checks that catch unit slips (SI expected)."""
+    """Range checks that catch unit slips.
+
+    Positions and forces are in the user's units unless a robot's workspace is
+    involved: ``max_position``/``max_force`` are None by default (no check), and
+    :data:`ROBOT_WORKSPACE` (3 m, 1000 N) is what :func:`load_demo` applies to a
+    file of the EE format (``x, y, z`` in metres, world frame).  Time is always in
+    seconds (``max_duration``)."""
 
     min_samples: int = 20
-    max_position: float = 3.0  # m; an arm's workspace, a position in mm is far beyond
+    max_position: float | None = None  # e.g. 3 m: an arm's workspace (a position in mm)
     max_duration: float = 600.0  # s; a time column in ms is far beyond
-    max_force: float = 1000.0  # N
+    max_force: float | None = None  # e.g. 1000 N
     quaternion_tol: float = 1e-2  # allowed | |q| - 1 |
+
+
+#: the robot-workspace check of EE demonstrations in metres and newtons
+ROBOT_WORKSPACE = DemoLimits(max_position=3.0, max_force=1000.0)
 
 
 @dataclass(frozen=True)
 class Demonstration:
-    """One demonstration: ``t`` [s] (n,), ``position`` [m] (n, 3) world,
-    ``quaternion`` (n, 4) scalar-last or None, ``force`` [N] (n,) or None.
+    """One demonstration: ``t`` [s] (n,), ``position`` (n, d) in the user's units (an EE
+    position: metres, world frame), ``quaternion`` (n, 4) scalar-last or None, ``force``
+    (n,) or None (the squeeze force [N] of a carry).
 
     Build it with :meth:`from_arrays` (validates) or :func:`load_demo`.
     """
@@ -103,7 +118,11 @@ class Demonstration:
         src = str(source) if source is not None else None
         t_arr = _array(t, "t", src, ndim=1)
         n = t_arr.size
-        pos = _array(position, "position", src, ndim=2, shape=(n, 3))
+        pos = _array(np.asarray(position)[:, None] if np.ndim(position) == 1 else position,
+                     "position", src, ndim=2)
+        if pos.shape[0] != n or pos.shape[1] < 1:
+            raise ConfigError(f"expected shape ({n}, d) (one row per time)", file=src,
+                              field="array 'position'", value=pos.shape)
         quat = None if quaternion is None else _array(quaternion, "quaternion", src, ndim=2,
                                                       shape=(n, 4))
         frc = None
@@ -113,7 +132,7 @@ class Demonstration:
                 frc = frc[:, 0]
             frc = _array(frc, "force", src, ndim=1, shape=(n,))
         cols = {"t": t_arr[:, None]}
-        cols.update({c: pos[:, i:i + 1] for i, c in enumerate(POSITION_COLUMNS)})
+        cols.update({c: pos[:, i:i + 1] for i, c in enumerate(_position_columns(pos.shape[1]))})
         if quat is not None:
             cols.update({c: quat[:, i:i + 1] for i, c in enumerate(QUATERNION_COLUMNS)})
         if frc is not None:
@@ -176,14 +195,16 @@ def _check(cols: dict[str, NDArray[np.float64]], src: str | None, lim: DemoLimit
         raise ConfigError(f"duration {t[-1] - t[0]:g} exceeds {lim.max_duration:g} s: "
                           "is the time column in milliseconds? (seconds expected)", file=src,
                           field="column 't'", value=float(t[-1]))
-    for name in POSITION_COLUMNS:
+    positions = [c for c in cols if c not in ("t", FORCE_COLUMN, *QUATERNION_COLUMNS)]
+    for name in positions if lim.max_position is not None else ():
         col = cols[name][:, 0]
         r = int(np.argmax(np.abs(col)))
         if abs(col[r]) > lim.max_position:
-            raise ConfigError(f"|{name}| exceeds {lim.max_position:g} m: is the position in "
-                              "millimetres? (metres expected)", file=src,
+            raise ConfigError(f"|{name}| exceeds {lim.max_position:g} m, the robot-workspace "
+                              "check of an EE position: is it in millimetres? (metres "
+                              "expected; limits=DemoLimits() checks no units)", file=src,
                               field=f"row {r + 1}, column '{name}'", value=float(col[r]))
-    if FORCE_COLUMN in cols:
+    if FORCE_COLUMN in cols and lim.max_force is not None:
         col = cols[FORCE_COLUMN][:, 0]
         r = int(np.argmax(np.abs(col)))
         if abs(col[r]) > lim.max_force:
@@ -203,8 +224,15 @@ def _check(cols: dict[str, NDArray[np.float64]], src: str | None, lim: DemoLimit
 
 
 # ----------------------------------------------------------------------- loading
+def _position_columns(n: int) -> tuple[str, ...]:
+    return POSITION_COLUMNS[:n] if n <= 3 else tuple(f"p{i}" for i in range(n))
+
+
 def load_demo(path: str | Path, *, limits: DemoLimits | None = None) -> Demonstration:
-    """Load and validate one demonstration file (``.csv`` or ``.npz``)."""
+    """Load and validate one demonstration file (``.csv`` or ``.npz``).
+
+    ``limits`` default to :data:`ROBOT_WORKSPACE` for an EE position (three columns
+    ``x, y, z``, metres) and to no unit check for any other position."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError("file not found", file=path)
@@ -257,7 +285,15 @@ def _parse_csv(path: Path, lines: list[str], header_at: int,
         if h in seen:
             raise ConfigError("duplicate column", file=path, field=f"column '{h}'")
         seen.add(h)
-    required = ["t", *POSITION_COLUMNS]
+    if "p0" in seen:  # a position of any dimension: p0, p1, ... (the user's units)
+        pos_cols = [f"p{i}" for i in range(len(header)) if f"p{i}" in seen]
+        pos_cols = pos_cols[:next((i for i, c in enumerate(pos_cols) if c != f"p{i}"),
+                                  len(pos_cols))]
+    elif "x" in seen and "y" in seen and "z" not in seen:
+        pos_cols = ["x", "y"]  # a planar position (the user's units)
+    else:
+        pos_cols = list(POSITION_COLUMNS)  # an EE position [m], world frame
+    required = ["t", *pos_cols]
     missing = [c for c in required if c not in seen]
     if missing:
         raise ConfigError(f"missing column(s) {missing}; the header has {header}", file=path,
@@ -294,7 +330,9 @@ def _parse_csv(path: Path, lines: list[str], header_at: int,
     if row == 0:
         raise ConfigError("no data rows after the header", file=path, field="rows", value=0)
     quat = np.column_stack([arr[c] for c in QUATERNION_COLUMNS]) if quat_present else None
-    return Demonstration.from_arrays(arr["t"], np.column_stack([arr[c] for c in POSITION_COLUMNS]),
+    if limits is None and pos_cols == list(POSITION_COLUMNS):
+        limits = ROBOT_WORKSPACE
+    return Demonstration.from_arrays(arr["t"], np.column_stack([arr[c] for c in pos_cols]),
                                      quat, arr.get(FORCE_COLUMN), source=path, limits=limits)
 
 
@@ -312,7 +350,10 @@ def _load_npz(path: Path, limits: DemoLimits | None) -> Demonstration:
         if key not in arrays:
             raise ConfigError(f"missing array; the file has {sorted(arrays)}", file=path,
                               field=f"array '{key}'")
-    return Demonstration.from_arrays(arrays["t"], arrays["position"], arrays.get("quaternion"),
+    pos = arrays["position"]
+    if limits is None and pos.ndim == 2 and pos.shape[1] == 3:
+        limits = ROBOT_WORKSPACE
+    return Demonstration.from_arrays(arrays["t"], pos, arrays.get("quaternion"),
                                      arrays.get("force"), source=path, limits=limits)
 
 
@@ -334,7 +375,8 @@ def save_demo(demo: Demonstration, path: str | Path) -> Path:
         raise ConfigError("unknown demonstration format (expected .csv or .npz)", file=path,
                           value=path.suffix, has_value=True)
     cols: list[tuple[str, NDArray[np.float64]]] = [("t", demo.t)]
-    cols += [(c, demo.position[:, i]) for i, c in enumerate(POSITION_COLUMNS)]
+    cols += [(c, demo.position[:, i])
+             for i, c in enumerate(_position_columns(demo.position.shape[1]))]
     if demo.quaternion is not None:
         cols += [(c, demo.quaternion[:, i]) for i, c in enumerate(QUATERNION_COLUMNS)]
     if demo.force is not None:

@@ -62,6 +62,7 @@ import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
@@ -72,9 +73,13 @@ from wbc.config.learning import (
     ALPHA_PHASE,
     AMPLITUDE_TOL,
     DEFAULT_D,
+    FIT_RIDGE,
     FIT_TAIL,
+    FIT_TAIL_WEIGHT,
     ROLLOUT_A6_WEIGHT,
+    Approximator,
     FitMethod,
+    GoalResponse,
     Scaling,
 )
 from wbc.learning._blas import single_thread_blas
@@ -138,6 +143,15 @@ class DMP:
         Guard of ``g == θ0``: relative ``|g - θ0|`` below which a fixed amplitude is used.
     names:
         Optional labels of the dimensions (``("x", "y", "z")``), kept in saved models.
+    approximator:
+        The forcing term's function approximator: ``"rbfn"`` (A4) or ``"lwr"`` (local
+        lines, see :mod:`wbc.learning.basis`).
+    goal_response:
+        How a dimension of fixed amplitude follows a new goal: ``"min_jerk"`` (the
+        learned path plus a minimum-jerk transfer to the new goal, complete at the
+        nominal end) or ``"spring"`` (the moving goal (A8) alone, which lags).
+
+    Units are the user's: ``y`` in any unit, ``t`` and ``tau`` in seconds.
     """
 
     #: the ``type`` of this class in saved models (:meth:`to_dict`)
@@ -153,7 +167,9 @@ class DMP:
                  K: float | None = None, alpha_phase: float = ALPHA_PHASE,
                  alpha_goal: float = ALPHA_GOAL, moving_goal: bool = True,
                  scaling: Scaling = "axis", amplitude_tol: float = AMPLITUDE_TOL,
-                 overlap: float = 0.5, names: Sequence[str] | None = None) -> None:
+                 overlap: float = 0.5, names: Sequence[str] | None = None,
+                 approximator: Approximator = "rbfn",
+                 goal_response: GoalResponse = "min_jerk") -> None:
         if int(n_dims) != n_dims or n_dims < 1:
             raise ValueError(f"n_dims must be a positive integer, got {n_dims!r}")
         if not (D > 0.0 and math.isfinite(D)):
@@ -162,8 +178,13 @@ class DMP:
             raise ValueError(f"K must be positive, got {K!r}")
         if scaling not in ("axis", "similarity"):
             raise ValueError(f"scaling must be 'axis' or 'similarity', got {scaling!r}")
-        if not alpha_goal > 0.0:
+        if not (alpha_goal > 0.0 and math.isfinite(alpha_goal)):
             raise ValueError(f"alpha_goal must be positive, got {alpha_goal!r}")
+        if approximator not in ("rbfn", "lwr"):
+            raise ValueError(f"approximator must be 'rbfn' or 'lwr', got {approximator!r}")
+        if goal_response not in ("min_jerk", "spring"):
+            raise ValueError(f"goal_response must be 'min_jerk' or 'spring', "
+                             f"got {goal_response!r}")
         if not 0.0 <= amplitude_tol < 1.0:
             raise ValueError(f"amplitude_tol must lie in [0, 1), got {amplitude_tol!r}")
         self.n_dims = int(n_dims)
@@ -174,13 +195,16 @@ class DMP:
         self.scaling: Scaling = scaling
         self.amplitude_tol = float(amplitude_tol)
         self.basis = GaussianBasis(n_basis, alpha_phase, overlap)
+        self.approximator: Approximator = approximator
+        self.goal_response: GoalResponse = goal_response
         if names is not None and len(names) != self.n_dims:
             raise ValueError(f"names must have {self.n_dims} entries, got {list(names)}")
         self.names: tuple[str, ...] = (tuple(names) if names is not None
                                        else tuple(f"y{i}" for i in range(self.n_dims)))
         n = self.n_dims
-        #: ``w`` of (A4), shape ``(n_dims, n_basis)``; dimensionless where goal-scaled
-        self.weights: NDArray[np.float64] = np.zeros((n, self.n_basis))
+        #: ``w`` of (A4), shape ``(n_dims, n_features)`` (``n_basis``, or twice that for
+        #: ``"lwr"``); dimensionless where goal-scaled
+        self.weights: NDArray[np.float64] = np.zeros((n, self.n_features))
         #: start ``θ0``, goal ``g`` and range of the fitted demonstration
         self.fit_start: NDArray[np.float64] = np.zeros(n)
         self.fit_goal: NDArray[np.float64] = np.zeros(n)
@@ -191,6 +215,8 @@ class DMP:
         self.fit_amplitude: NDArray[np.float64] = np.ones(n)
         self._start = np.zeros(n)
         self._goal = np.zeros(n)
+        self._start_velocity = np.zeros(n)
+        self._goal_velocity = np.zeros(n)
         self._tau = 1.0
         self.fitted = False
 
@@ -198,6 +224,11 @@ class DMP:
     @property
     def n_basis(self) -> int:
         return self.basis.n_basis
+
+    @property
+    def n_features(self) -> int:
+        """Parameters per dimension of the forcing term (``n_basis``, ``2 n_basis`` for lwr)."""
+        return self.basis.n_features(self.approximator)
 
     @property
     def alpha_phase(self) -> float:
@@ -227,6 +258,25 @@ class DMP:
         self._goal = _as_vector(value, self.n_dims, "goal")
 
     @property
+    def start_velocity(self) -> NDArray[np.float64]:
+        """``dy/dt`` at the start [unit/s] (0: the rollout starts at rest)."""
+        return self._start_velocity.copy()
+
+    @start_velocity.setter
+    def start_velocity(self, value: ArrayLike) -> None:
+        self._start_velocity = _as_vector(value, self.n_dims, "start_velocity")
+
+    @property
+    def goal_velocity(self) -> NDArray[np.float64]:
+        """``dg/dt`` [unit/s]: the goal passes ``g`` at ``t = tau`` moving at this velocity
+        and the DMP converges onto it (0: a goal at rest)."""
+        return self._goal_velocity.copy()
+
+    @goal_velocity.setter
+    def goal_velocity(self, value: ArrayLike) -> None:
+        self._goal_velocity = _as_vector(value, self.n_dims, "goal_velocity")
+
+    @property
     def tau(self) -> float:
         """``tau`` in seconds: the nominal duration (time normalisation of the paper)."""
         return self._tau
@@ -239,14 +289,21 @@ class DMP:
         self._tau = value
 
     def configure(self, *, start: ArrayLike | None = None, goal: ArrayLike | None = None,
-                  tau: float | None = None) -> DMP:
-        """Set a new start, goal and/or duration (generalisation); returns ``self``."""
+                  tau: float | None = None, start_velocity: ArrayLike | None = None,
+                  goal_velocity: ArrayLike | None = None) -> DMP:
+        """Set a new start, goal, duration, start velocity and/or goal velocity
+        (generalisation; a running :class:`PhaseStepper` takes a new goal with
+        :meth:`PhaseStepper.set_goal`); returns ``self``."""
         if start is not None:
             self.start = start
         if goal is not None:
             self.goal = goal
         if tau is not None:
             self.tau = tau
+        if start_velocity is not None:
+            self.start_velocity = start_velocity
+        if goal_velocity is not None:
+            self.goal_velocity = goal_velocity
         return self
 
     def copy(self) -> DMP:
@@ -270,26 +327,64 @@ class DMP:
 
     def mixture(self, s: ArrayLike) -> NDArray[np.float64]:
         """``sum_i phi_i w_i / sum_i phi_i`` per dimension, shape ``(len(s), n_dims)``."""
-        return self.basis.normalized(s) @ self.weights.T
+        return self.basis.features(s, self.approximator) @ self.weights.T
+
+    def goal_response_offset(self) -> NDArray[np.float64]:
+        """``(g - θ0) - (g_fit - θ0_fit)`` on the fixed-amplitude dimensions, 0 elsewhere:
+        how far the task moved the goal relative to the start where the forcing term
+        does not scale with it (the amplitude of the goal response)."""
+        if self.goal_response != "min_jerk":
+            return np.zeros(self.n_dims)
+        moved = (self._goal - self._start) - (self.fit_goal - self.fit_start)
+        # a pure shift of start and goal moves nothing (below 1e-9 of the range: round-off)
+        moved[np.abs(moved) <= 1e-9 * self.fit_span] = 0.0
+        return np.where(self.goal_scaled, 0.0, moved)
+
+    def forcing_weights(self) -> NDArray[np.float64]:
+        """The weights of ``h = s * features(s) @ W.T``: ``S w`` of (A4) with the current
+        start and goal (``S`` of :meth:`amplitude_matrix`), plus the goal response of the
+        fixed-amplitude dimensions (:func:`goal_response_weights`)."""
+        fw = self.amplitude_matrix() @ self.weights
+        off = self.goal_response_offset()
+        if np.any(off != 0.0):
+            fw = fw + np.outer(off, goal_response_weights(
+                self.n_basis, self.alpha_phase, self.basis.overlap, self.approximator,
+                self.K, self.D, self.alpha_goal, self.moving_goal))
+        return fw
 
     def forcing(self, s: ArrayLike) -> NDArray[np.float64]:
         """``h(s; w)`` of (A4) with the current start and goal, ``(len(s), n_dims)``."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        return s[:, None] * (self.mixture(s) @ self.amplitude_matrix().T)
+        if not np.any(self.goal_response_offset() != 0.0):
+            return s[:, None] * (self.mixture(s) @ self.amplitude_matrix().T)
+        return s[:, None] * (self.basis.features(s, self.approximator)
+                             @ self.forcing_weights().T)
 
     def goal_signal(self, t: ArrayLike) -> NDArray[np.float64]:
-        """``g~(t)`` of (A8) (or the constant ``g`` without a moving goal), ``(len(t), n)``."""
+        """``g~(t)`` of (A8) (or the constant ``g`` without a moving goal), ``(len(t), n)``.
+
+        With a goal velocity ``g_d`` the goal moves, ``g(t) = g + g_d (t - tau)``, and
+        (A8) becomes ``tau dg~/dt = -alpha_2 (g~ - g(t)) + tau g_d``, i.e.
+        ``g~(t) = g(t) + (θ0 - g(0)) exp(-alpha_2 t / tau)``.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        gd = self._goal_velocity
+        if not np.any(gd != 0.0):
+            if not self.moving_goal:
+                return np.broadcast_to(self._goal, (t.size, self.n_dims)).copy()
+            decay = np.exp(-self.alpha_goal * t / self._tau)
+            return self._goal + (self._start - self._goal) * decay[:, None]
+        line = self._goal + np.outer(t - self._tau, gd)
         if not self.moving_goal:
-            return np.broadcast_to(self._goal, (t.size, self.n_dims)).copy()
+            return line
         decay = np.exp(-self.alpha_goal * t / self._tau)
-        return self._goal + (self._start - self._goal) * decay[:, None]
+        return line + np.outer(decay, self._start - (self._goal - gd * self._tau))
 
     # ------------------------------------------------------------------ fitting
     def fit(self, t: ArrayLike, y: ArrayLike, yd: ArrayLike | None = None,
             ydd: ArrayLike | None = None, *, method: FitMethod = "rollout",
-            ridge: float = 1e-10, tail: float = FIT_TAIL,
-            a6_weight: float = ROLLOUT_A6_WEIGHT) -> DMP:
+            ridge: float = FIT_RIDGE, tail: float = FIT_TAIL,
+            a6_weight: float = ROLLOUT_A6_WEIGHT, tail_weight: float = FIT_TAIL_WEIGHT) -> DMP:
         """Learn ``w`` from one trajectory (A6-A7); sets start, goal and ``tau``.
 
         ``t`` in seconds (strictly increasing), ``y`` of shape ``(len(t), n_dims)``;
@@ -323,13 +418,21 @@ class DMP:
         target rests at the goal.  The forcing term, proportional to ``s``, does not
         vanish at the nominal end (``s = 0.01``); without the tail nothing constrains it
         there and a demonstration that ends with some velocity leaves the DMP drifting
-        several percent of its range off the goal at ``1.5 tau``.
+        several percent of its range off the goal at ``1.5 tau``.  ``tail_weight``
+        weighs each tail sample against one of the demonstration in the ``"rollout"``
+        fit: the DMP must be at the goal when it is finished (``t = tau``) and stay
+        there (``docs/learning.md``: 100 puts it within 0.1 % of the range).
         """
+        for name, v in (("ridge", ridge), ("tail", tail), ("a6_weight", a6_weight),
+                        ("tail_weight", tail_weight)):
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
         with single_thread_blas():
-            return self._fit(t, y, yd, ydd, method, ridge, tail, a6_weight)
+            return self._fit(t, y, yd, ydd, method, ridge, tail, a6_weight, tail_weight)
 
     def _fit(self, t: ArrayLike, y: ArrayLike, yd: ArrayLike | None, ydd: ArrayLike | None,
-             method: FitMethod, ridge: float, tail: float, a6_weight: float) -> DMP:
+             method: FitMethod, ridge: float, tail: float, a6_weight: float,
+             tail_weight: float) -> DMP:
         t = np.asarray(t, dtype=float).ravel()
         y = np.asarray(y, dtype=float)
         if y.ndim == 1:
@@ -378,6 +481,9 @@ class DMP:
             self.fit_amplitude = np.full(self.n_dims, dist if scaled else max(size, 1e-300))
 
         tau = self.tau
+        n_demo = tt.size
+        self._start_velocity = np.zeros(self.n_dims)
+        self._goal_velocity = np.zeros(self.n_dims)
         if tail > 0.0:  # the DMP's own tail: at rest at the goal after the nominal end
             h = float(np.mean(np.diff(tt)))
             extra = tt[-1] + h * np.arange(1, int(math.ceil(tail * tau / h)) + 1)
@@ -388,7 +494,7 @@ class DMP:
         f_target = tau**2 * ydd - self.K * (self.goal_signal(tt) - y) + self.D * tau * yd
         s = np.exp(-self.alpha_phase * tt / tau)
         if method == "lstsq":
-            x = s[:, None] * self.basis.normalized(s)
+            x = s[:, None] * self.basis.features(s, self.approximator)
             a = x.T @ x
             lam = ridge * float(np.trace(a)) / a.shape[0]
             w_abs = np.linalg.solve(a + lam * np.eye(a.shape[0]), x.T @ f_target)
@@ -396,21 +502,28 @@ class DMP:
             h = float(tt[1] - tt[0])
             coeffs = discretize(self.K, self.D, tau, h)
             x, g = rollout_design(self.n_basis, self.alpha_phase, self.basis.overlap, self.K,
-                                   self.D, tau, h, tt.size)
+                                  self.D, tau, h, tt.size, self.approximator)
             nb = x.shape[1]
             y0, _ = simulate(coeffs, self.K * self.goal_signal(tt), self._start,
-                              np.zeros(self.n_dims))  # the rollout with w = 0
+                             np.zeros(self.n_dims))  # the rollout with w = 0
             c = math.sqrt(a6_weight) / self.K  # forcing residual in position units
-            # normal equations of || [G; c X] w - [y - y0; c f] ||^2 (40 x 40, SPD)
-            ata = g.T @ g + c * c * (x.T @ x)
-            atb = g.T @ (y - y0) + c * c * (x.T @ f_target)
+            # normal equations of || W^1/2 ([G; c X] w - [y - y0; c f]) ||^2 (SPD)
+            if tail_weight != 1.0 and tt.size > n_demo:
+                gw = g.copy()
+                gw[n_demo:] *= tail_weight
+            else:
+                gw = g
+            ata = gw.T @ g + c * c * (x.T @ x)
+            atb = gw.T @ (y - y0) + c * c * (x.T @ f_target)
             lam = ridge * float(np.trace(ata)) / nb
             w_abs = np.linalg.solve(ata + lam * np.eye(nb), atb)
-        else:
+        elif self.approximator == "rbfn":
             phi = self.basis.activations(s)
             num = phi.T @ (s[:, None] * f_target)
             den = phi.T @ (s**2) + 1e-300
             w_abs = num / den[:, None]
+        else:  # lwr: a line per basis function, each by its own weighted least squares
+            w_abs = _local_lines(self.basis, s, f_target, ridge)
         # h = s * S_fit @ m with S_fit = diag(fit_amplitude) (similarity: |delta| I)
         self.weights = w_abs.T / self.fit_amplitude[:, None]
         self.fitted = True
@@ -418,13 +531,18 @@ class DMP:
 
     # ------------------------------------------------------------------ rollout
     def inputs(self, t: ArrayLike) -> NDArray[np.float64]:
-        """``u(t) = K g~(t) + h(s(t))``, the known input of the linear system (A10)."""
+        """``u(t) = K g~(t) + h(s(t))`` (``+ D tau g_d`` with a goal velocity), the known
+        input of the linear system (A10), in units of ``tau^2 d²y/dt²``."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         s = np.exp(-self.alpha_phase * t / self._tau)
-        return self.K * self.goal_signal(t) + self.forcing(s)
+        u = self.K * self.goal_signal(t) + self.forcing(s)
+        if np.any(self._goal_velocity != 0.0):
+            u = u + self.D * self._tau * self._goal_velocity
+        return u
 
     def rollout(self, dt: float = 0.01, t_end: float | None = None) -> DMPTrajectory:
-        """Integrate (A8-A10) from rest at ``start`` with step ``dt`` [s] up to ``t_end``.
+        """Integrate (A8-A10) from ``start`` (at ``start_velocity``, 0 by default) with step
+        ``dt`` [s] up to ``t_end``.
 
         ``t_end`` defaults to ``tau``; pass more to watch it settle.  Vectorised: the
         phase, the moving goal and the forcing term are closed-form functions of
@@ -437,7 +555,7 @@ class DMP:
         t = np.arange(n_steps + 1) * dt
         u = self.inputs(t)
         coeffs = discretize(self.K, self.D, self._tau, float(dt))
-        y, yd = simulate(coeffs, u, self._start, np.zeros(self.n_dims))
+        y, yd = simulate(coeffs, u, self._start, self._start_velocity)
         ydd = (u - self.K * y) / self._tau**2 - self.D / self._tau * yd
         return DMPTrajectory(t=t, phase=np.exp(-self.alpha_phase * t / self._tau), y=y, yd=yd,
                              ydd=ydd, goal_signal=self.goal_signal(t))
@@ -460,6 +578,9 @@ class DMP:
             "goal_scaled": self.goal_scaled.tolist(),
             "fit_amplitude": self.fit_amplitude.tolist(),
             "start": self._start.tolist(), "goal": self._goal.tolist(), "tau": self._tau,
+            "start_velocity": self._start_velocity.tolist(),
+            "goal_velocity": self._goal_velocity.tolist(),
+            "approximator": self.approximator, "goal_response": self.goal_response,
         }
 
     @classmethod
@@ -477,8 +598,10 @@ class DMP:
                      alpha_goal=float(data["alpha_goal"]),
                      moving_goal=bool(data["moving_goal"]), scaling=data["scaling"],
                      amplitude_tol=float(data["amplitude_tol"]), overlap=float(data["overlap"]),
-                     names=data["names"])
-        n, nb = dmp.n_dims, dmp.n_basis
+                     names=data["names"], approximator=data.get("approximator", "rbfn"),
+                     # files before goal responses existed follow a new goal as they did
+                     goal_response=data.get("goal_response", "spring"))
+        n, nb = dmp.n_dims, dmp.n_features
         w = np.asarray(data["weights"], dtype=float)
         if w.shape != (n, nb) or not np.all(np.isfinite(w)):
             raise ValueError(f"weights must be a finite {n}x{nb} array, got shape {w.shape}")
@@ -491,7 +614,9 @@ class DMP:
         if gs.shape != (n,):
             raise ValueError(f"goal_scaled must have {n} entries")
         dmp.goal_scaled = gs
-        dmp.configure(start=data["start"], goal=data["goal"], tau=float(data["tau"]))
+        dmp.configure(start=data["start"], goal=data["goal"], tau=float(data["tau"]),
+                      start_velocity=data.get("start_velocity", np.zeros(n)),
+                      goal_velocity=data.get("goal_velocity", np.zeros(n)))
         dmp.fitted = bool(data["fitted"])
         return dmp
 
@@ -502,3 +627,55 @@ class DMP:
 
 
 DMP._kinds[DMP.kind] = DMP
+
+
+def _local_lines(basis: GaussianBasis, s: NDArray[np.float64], f: NDArray[np.float64],
+                 ridge: float) -> NDArray[np.float64]:
+    """Locally weighted regression of ``f ~ s (w_i + v_i (s - c_i))`` for each basis
+    function ``i`` (weights ``phi_i(s)``), as dmpbbo's LWR; returns ``(2 N, n_dims)``."""
+    phi = basis.activations(s)  # (n, N)
+    out = np.empty((2 * basis.n_basis, f.shape[1]))
+    for i in range(basis.n_basis):
+        a = np.column_stack([s, s * (s - basis.centers[i])])  # (n, 2)
+        aw = a * phi[:, i:i + 1]
+        m = aw.T @ a
+        m += (ridge * float(np.trace(m)) / 2.0 + 1e-300) * np.eye(2)
+        wv = np.linalg.solve(m, aw.T @ f)
+        out[i], out[basis.n_basis + i] = wv[0], wv[1]
+    return out
+
+
+def _min_jerk(u: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    x = np.clip(u, 0.0, 1.0)
+    return (10 * x**3 - 15 * x**4 + 6 * x**5, 30 * x**2 * (1 - x) ** 2,
+            60 * x - 180 * x**2 + 120 * x**3)
+
+
+@lru_cache(maxsize=16)
+def goal_response_weights(n_basis: int, alpha: float, overlap: float, approximator: Approximator,
+                          k: float, d: float, alpha_goal: float, moving_goal: bool
+                          ) -> NDArray[np.float64]:
+    """Forcing weights ``w_g`` of the goal response of a fixed-amplitude dimension.
+
+    A unit move of the goal relative to the start changes (A8)'s moving goal by
+    ``1 - exp(-alpha_2 u)`` (``u = t / tau``); through the spring alone the path then
+    lags (at ``u = 1`` still 2.5 % short with the paper's gains).  Adding
+    ``s * features(s) @ w_g`` times the move makes the path change by a minimum-jerk
+    ``b(u) = 10 u^3 - 15 u^4 + 6 u^5`` instead, complete at the nominal end; ``w_g``
+    is the rollout least squares of that response on the same basis (exact discretised
+    rollout over ``u`` in [0, 1.5], the rest after ``u = 1`` weighted 100 times).  It
+    depends on the gains and the basis only, not on the demonstration.
+    """
+    n = 1500
+    h = 1.0 / 1000.0
+    u = np.arange(n + 1) * h
+    x, g = rollout_design(n_basis, alpha, overlap, k, d, 1.0, h, n + 1, approximator)
+    step = 1.0 - np.exp(-alpha_goal * u) if moving_goal else np.ones_like(u)
+    y0, _ = simulate(discretize(k, d, 1.0, h), (k * step)[:, None], np.zeros(1), np.zeros(1))
+    target = _min_jerk(u)[0] - y0[:, 0]
+    wts = np.where(u > 1.0, 100.0, 1.0)
+    ata = (g * wts[:, None]).T @ g
+    lam = 1e-10 * float(np.trace(ata)) / ata.shape[0]
+    w = np.linalg.solve(ata + lam * np.eye(ata.shape[0]), (g * wts[:, None]).T @ target)
+    w.setflags(write=False)
+    return w

@@ -25,7 +25,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import ClassVar
 
-from wbc.config.learning import ALPHA_GOAL, ALPHA_PHASE, AMPLITUDE_TOL, DEFAULT_N
+from wbc.config.learning import (
+    ALPHA_GOAL,
+    ALPHA_PHASE,
+    AMPLITUDE_TOL,
+    DEFAULT_N,
+    Approximator,
+    GoalResponse,
+)
 from wbc.learning.dmp import DMP
 
 __all__ = ["DEFAULT_N", "ForceDMP"]
@@ -43,10 +50,13 @@ class ForceDMP(DMP):
     def __init__(self, *, N: float = DEFAULT_N, M: float | None = None, n_basis: int = 40,
                  alpha_phase: float = ALPHA_PHASE, alpha_goal: float = ALPHA_GOAL,
                  moving_goal: bool = True, amplitude_tol: float = AMPLITUDE_TOL,
-                 overlap: float = 0.5, names: Sequence[str] = ("f",)) -> None:
+                 overlap: float = 0.5, names: Sequence[str] = ("f",),
+                 approximator: Approximator = "rbfn",
+                 goal_response: GoalResponse = "min_jerk") -> None:
         super().__init__(len(names), n_basis=n_basis, D=N, K=M, alpha_phase=alpha_phase,
                          alpha_goal=alpha_goal, moving_goal=moving_goal, scaling="axis",
-                         amplitude_tol=amplitude_tol, overlap=overlap, names=names)
+                         amplitude_tol=amplitude_tol, overlap=overlap, names=names,
+                         approximator=approximator, goal_response=goal_response)
 
     @property
     def N(self) -> float:

@@ -22,6 +22,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc.config.learning import Approximator
 from wbc.learning.basis import GaussianBasis
 
 
@@ -75,13 +76,14 @@ def simulate(coeffs: tuple[float, ...], u: NDArray[np.float64], y0: NDArray[np.f
 
 @lru_cache(maxsize=4)
 def rollout_design(n_basis: int, alpha: float, overlap: float, k: float, d: float, tau: float,
-                   h: float, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                   h: float, n: int, approximator: Approximator = "rbfn"
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``X`` (the forcing input of each unit weight on the grid ``i h``) and ``G`` (the
     positions it produces from rest), shared by the DMPs of a stage with equal gains."""
     t = np.arange(n) * h
     s = np.exp(-alpha * t / tau)
-    x = s[:, None] * GaussianBasis(n_basis, alpha, overlap).normalized(s)
-    g, _ = simulate(discretize(k, d, tau, h), x, np.zeros(n_basis), np.zeros(n_basis))
+    x = s[:, None] * GaussianBasis(n_basis, alpha, overlap).features(s, approximator)
+    g, _ = simulate(discretize(k, d, tau, h), x, np.zeros(x.shape[1]), np.zeros(x.shape[1]))
     x.setflags(write=False)
     g.setflags(write=False)
     return x, g

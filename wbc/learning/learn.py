@@ -40,6 +40,11 @@ from wbc.learning.stage_data import StageKind
 MAX_CHART_ANGLE = 0.9 * math.pi
 
 
+def position_names(n: int) -> tuple[str, ...]:
+    """Labels of an ``n``-D position: ``x, y, z`` (or ``x, y``), else ``p0, p1, ...``."""
+    return ("x", "y", "z")[:n] if n <= 3 else tuple(f"p{i}" for i in range(n))
+
+
 @dataclass
 class StageParts:
     """The fitted pieces of a stage (the arguments of ``StagePrimitive(...)``)."""
@@ -77,22 +82,34 @@ def learn_parts(kind: StageKind, demos: Sequence[Demonstration | Sequence[Any]],
     if kind == "move" and any(have_q) and not all(have_q):
         raise ValueError("either every move demonstration has quaternions or none has")
 
-    def motion_dmp(names: Sequence[str], scaling: Scaling) -> DMP:
-        return DMP(3, n_basis=cfg.n_basis, D=cfg.D, K=cfg.K, alpha_phase=cfg.alpha_phase,
-                   alpha_goal=cfg.alpha_goal, moving_goal=cfg.moving_goal, scaling=scaling,
-                   amplitude_tol=cfg.amplitude_tol, names=names)
+    dims = {d.position.shape[1] for d in demos}
+    if len(dims) != 1:
+        raise ValueError(f"the demonstrations' positions differ in dimension: {sorted(dims)}")
+    nd = dims.pop()
+    pos_names = position_names(nd)
+    fit = {"method": cfg.fit_method, "tail": cfg.tail, "tail_weight": cfg.tail_weight,
+           "ridge": cfg.ridge, "a6_weight": cfg.a6_weight}
 
-    position = motion_dmp(("x", "y", "z"), cfg.position_scaling)
+    def motion_dmp(names: Sequence[str], scaling: Scaling) -> DMP:
+        return DMP(len(names), n_basis=cfg.n_basis, D=cfg.D, K=cfg.K,
+                   alpha_phase=cfg.alpha_phase, alpha_goal=cfg.alpha_goal,
+                   moving_goal=cfg.moving_goal, scaling=scaling,
+                   amplitude_tol=cfg.amplitude_tol, overlap=cfg.overlap, names=names,
+                   approximator=cfg.approximator, goal_response=cfg.goal_response)
+
+    position = motion_dmp(pos_names, cfg.position_scaling)
     if kind == "carry":
         series = [(d.t, d.signals(with_force=True)) for d in demos]
-        fusion = fuse(series, names=("x", "y", "z", "f"), config=cfg.fusion)
+        fusion = fuse(series, names=(*pos_names, "f"), config=cfg.fusion)
         mean, d1, d2 = fusion.derivatives()
         t = fusion.t
-        position.fit(t, mean[:, :3], d1[:, :3], d2[:, :3], method=cfg.fit_method)
+        position.fit(t, mean[:, :nd], d1[:, :nd], d2[:, :nd], **fit)
         force = ForceDMP(N=cfg.force_N, M=cfg.force_M, n_basis=cfg.n_basis,
                          alpha_phase=cfg.alpha_phase, alpha_goal=cfg.alpha_goal,
-                         moving_goal=cfg.moving_goal, amplitude_tol=cfg.amplitude_tol)
-        force.fit(t, mean[:, 3:], d1[:, 3:], d2[:, 3:], method=cfg.fit_method)
+                         moving_goal=cfg.moving_goal, amplitude_tol=cfg.amplitude_tol,
+                         overlap=cfg.overlap, approximator=cfg.approximator,
+                         goal_response=cfg.goal_response)
+        force.fit(t, mean[:, nd:], d1[:, nd:], d2[:, nd:], **fit)
         carry_q = None
         if all(have_q):
             carry_q = so3.mean(np.vstack([d.quaternion for d in demos]))  # type: ignore[misc]
@@ -101,9 +118,9 @@ def learn_parts(kind: StageKind, demos: Sequence[Demonstration | Sequence[Any]],
 
     if not all(have_q):
         series = [(d.t, d.position) for d in demos]
-        fusion = fuse(series, names=("x", "y", "z"), config=cfg.fusion)
+        fusion = fuse(series, names=pos_names, config=cfg.fusion)
         mean, d1, d2 = fusion.derivatives()
-        position.fit(fusion.t, mean, d1, d2, method=cfg.fit_method)
+        position.fit(fusion.t, mean, d1, d2, **fit)
         return StageParts("move", position, fusion, cfg)
 
     quats = [d.quaternion for d in demos]
@@ -118,15 +135,15 @@ def learn_parts(kind: StageKind, demos: Sequence[Demonstration | Sequence[Any]],
                              f"{worst} is {math.degrees(np.linalg.norm(r[worst])):.0f} deg "
                              "from the average; the log-map chart needs < 162 deg")
         series.append((d.t, np.column_stack([d.position, r])))
-    fusion = fuse(series, names=("x", "y", "z", "rx", "ry", "rz"), config=cfg.fusion)
+    fusion = fuse(series, names=(*pos_names, "rx", "ry", "rz"), config=cfg.fusion)
     mean, d1, d2 = fusion.derivatives()
     t = fusion.t
-    position.fit(t, mean[:, :3], d1[:, :3], d2[:, :3], method=cfg.fit_method)
-    q_path = ref_chart.from_chart(mean[:, 3:])
+    position.fit(t, mean[:, :nd], d1[:, :nd], d2[:, :nd], **fit)
+    q_path = ref_chart.from_chart(mean[:, nd:])
     start_q = q_path[0]
     r_start = so3.OrientationChart(start_q).to_chart(q_path)
     orientation = motion_dmp(("rx", "ry", "rz"), cfg.orientation_scaling)
-    orientation.fit(t, r_start, method=cfg.fit_method)
+    orientation.fit(t, r_start, **fit)
     return StageParts("move", position, fusion, cfg, orientation=orientation,
                       start_orientation=start_q, goal_orientation=q_path[-1],
                       chart_reference=ref)

@@ -58,7 +58,7 @@ from wbc.learning.model_io import (
     write_model_file,
 )
 from wbc.learning.stage_data import StageKind, StageSample, StageTask, StageTrajectory
-from wbc.learning.stepper import PhaseStepper
+from wbc.learning.stepper import Coupling, PhaseStepper
 
 __all__ = ["LearnConfig", "StageKind", "StagePrimitive", "StageSample", "StageTask",
            "StageTrajectory", "learn_carry", "learn_move", "load_stage", "save_stage",
@@ -85,8 +85,6 @@ class StagePrimitive:
                  config: LearnConfig | None = None) -> None:
         if kind not in ("move", "carry"):
             raise ValueError(f"kind must be 'move' or 'carry', got {kind!r}")
-        if position.n_dims != 3:
-            raise ValueError("the position DMP must have 3 dimensions")
         if kind == "carry" and force is None:
             raise ValueError("a carry stage needs a force DMP")
         if kind == "move" and force is not None:
@@ -168,7 +166,9 @@ class StagePrimitive:
               goal: ArrayLike | None = None, duration: float | None = None,
               start_orientation: ArrayLike | None = None,
               goal_orientation: ArrayLike | None = None, orientation: ArrayLike | None = None,
-              force_start: float | None = None, force_goal: float | None = None) -> None:
+              force_start: float | None = None, force_goal: float | None = None,
+              start_velocity: ArrayLike | None = None,
+              goal_velocity: ArrayLike | None = None) -> None:
         """Restart at ``t = 0`` (running, speed 1), optionally with a new task.
 
         Generalisation (Fig. C3): a new ``start``/``goal`` [m], ``duration`` [s] (time
@@ -193,7 +193,8 @@ class StagePrimitive:
         if duration is not None:
             for d in self._dmps:
                 d.tau = duration
-        self.position.configure(start=start, goal=goal)
+        self.position.configure(start=start, goal=goal, start_velocity=start_velocity,
+                                goal_velocity=goal_velocity)
         if self.orientation is not None:
             assert self._chart is not None and self._goal_orientation is not None
             if start_orientation is not None:
@@ -266,24 +267,75 @@ class StagePrimitive:
         """Time-scale the rest of the stage by ``speed`` (1 nominal, 0 paused)."""
         self._stepper.set_speed(speed, ramp)
 
-    def step(self, dt: float) -> StageSample:
-        """Advance by ``dt`` seconds of wall-clock time and return the new targets."""
+    def set_goal(self, goal: ArrayLike | None = None, *, force_goal: float | None = None,
+                 goal_orientation: ArrayLike | None = None) -> None:
+        """A new goal while the stage runs (e.g. the partner moved the target): followed
+        without an acceleration jump (the moving goal (A8) keeps its value and decays to
+        the new one, :meth:`PhaseStepper.set_goal`).  ``goal`` in the position's units,
+        ``force_goal`` [N] (Carry), ``goal_orientation`` (Move, quaternion x, y, z, w)."""
         st = self._stepper
-        st.advance(dt)
+        if goal is not None:
+            st.set_goal(np.asarray(goal, dtype=float), 0)
+        if force_goal is not None:
+            if self.force is None:
+                raise ValueError("a move stage has no force profile")
+            st.set_goal(np.array([float(force_goal)]), len(self._dmps) - 1)
+        if goal_orientation is not None:
+            if self.orientation is None or self._chart is None:
+                raise ValueError("this stage does not plan orientation")
+            self._goal_orientation = so3.normalize(np.asarray(goal_orientation, float))
+            st.set_goal(self._chart.to_chart(self._goal_orientation), 1)
+
+    def add_coupling(self, term: Coupling, on: str = "position") -> None:
+        """Add a coupling term to the transformation system of the ``"position"``,
+        ``"orientation"`` (chart) or ``"force"`` DMP: ``term(t, y, dy/dt, tau)`` returns an
+        acceleration in that DMP's units per s² (e.g.
+        :class:`~wbc.learning.coupling.ObstacleAvoidance`); kept across :meth:`reset`."""
+        part = {"position": self.position, "orientation": self.orientation,
+                "force": self.force}.get(on)
+        if part is None:
+            raise ValueError(f"on must name a DMP of this stage ({self._parts()}), got {on!r}")
+        self._stepper.add_coupling(term, self._dmps.index(part))
+
+    def closed_loop(self, alpha_px: float, alpha_py: float = 0.0) -> None:
+        """Phase stopping on the measured position (Ijspeert et al. 2013): with
+        ``step(dt, measured_position=...)`` the phase slows by ``1 / (1 + alpha_px |e|^2)``
+        (``alpha_px`` in 1/unit²) and ``alpha_py e`` pulls the position DMP towards the
+        measurement, ``e = measured - planned``; the whole stage slows together."""
+        self._stepper.closed_loop(alpha_px, alpha_py, range(self.position.n_dims))
+
+    def _parts(self) -> str:
+        return ", ".join(n for n, d in (("position", self.position),
+                                        ("orientation", self.orientation),
+                                        ("force", self.force)) if d is not None)
+
+    def step(self, dt: float, measured_position: ArrayLike | None = None) -> StageSample:
+        """Advance by ``dt`` seconds of wall-clock time and return the new targets
+        (``measured_position``: for :meth:`closed_loop`)."""
+        st = self._stepper
+        nd = self.position.n_dims
+        if measured_position is None:
+            st.advance(dt)
+        else:
+            meas = [math.nan] * st.n_dims
+            meas[:nd] = np.asarray(measured_position, dtype=float).reshape(nd).tolist()
+            st.advance(dt, meas)
         y, yd, ydd = st.y, st.yd, st.ydd
         if self._chart is not None:
-            q, w, wd = self._chart.world_rates_scalar(y[3:6], yd[3:6], ydd[3:6])
+            q, w, wd = self._chart.world_rates_scalar(y[nd:nd + 3], yd[nd:nd + 3],
+                                                      ydd[nd:nd + 3])
             quat: NDArray[np.float64] | None = np.array(q)
             angv, anga = np.array(w), np.array(wd)
         else:
             quat, angv, anga = self._orientation, _ZERO3, _ZERO3
         u = st.sigma * st._inv_tau
         sample = StageSample(t=st.t, progress=u, phase=math.exp(-st._alpha * u),
-                             speed=st.speed, finished=u >= 1.0, position=np.array(y[:3]),
-                             velocity=np.array(yd[:3]), acceleration=np.array(ydd[:3]),
-                             quaternion=quat, angular_velocity=angv, angular_acceleration=anga)
+                             speed=st.speed * st._stop, finished=u >= 1.0,
+                             position=np.array(y[:nd]), velocity=np.array(yd[:nd]),
+                             acceleration=np.array(ydd[:nd]), quaternion=quat,
+                             angular_velocity=angv, angular_acceleration=anga)
         if self.force is not None:
-            sample.force, sample.force_rate, sample.force_acceleration = y[3], yd[3], ydd[3]
+            sample.force, sample.force_rate, sample.force_acceleration = y[nd], yd[nd], ydd[nd]
         return sample
 
     def rollout(self, dt: float = 0.01, t_end: float | None = None) -> StageTrajectory:

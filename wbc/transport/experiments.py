@@ -72,12 +72,16 @@ def learn_from_teaching(sc, seed: int = 0, out: Path | None = None,
                         hook: Callable | None = None):
     """Teach four demonstrations in ``sc``'s world, learn the Carry stage;
     ``hook(controller, world)`` is called before each demonstration."""
-    from wbc.learning import learn_carry
+    from wbc.learning import FusionConfig, LearnConfig, learn_carry
     from wbc.transport.teach import teach_carry
 
     demos = teach_carry(sc, 4, seed=seed, out_dir=None if out is None else out / "demos",
                         hook=hook)
-    stage = learn_carry(demos)
+    # the carry keeps the learning settings its metrics were measured with (issue 18's
+    # new defaults are not measured on the carry yet: docs/learning.md)
+    carry_learning = LearnConfig(goal_response="spring", tail_weight=1.0,
+                                 fusion=FusionConfig(hold=0.05, anchor=0.0))
+    stage = learn_carry(demos, carry_learning)
     if out is not None:
         stage.save(out / "carry_stage.json")
     return stage, demos
