@@ -22,6 +22,22 @@ calls; timings depend on the machine and its load):
 * ``mp_*`` - the same four figures for movement_primitives (its ``step`` advances
   one ``dt`` with its default RK4 integrator, Cython if available), run with BLAS
   single-threaded as wbc's fitting is.
+
+Second workload, ``hw_*``: handwriting as a user of movement_primitives or dmpbbo
+tries it (issue 18): 2-D shapes in millimetres, 7 demonstrations each, arriving at
+the goal still moving, the last four from two start regions (multi-modal);
+synthetic, shaped like the LASA handwriting set (which no installed package ships).
+Per shape the demos are fused by wbc's GMR, and wbc's DMP (``learn_move``, default
+``LearnConfig``) and movement_primitives' DMP (same gains, 40 weights per dimension)
+are fitted on the same fused mean.  Figures, mean and worst over the shapes:
+
+* ``hw_repro_mm`` - RMS of the rollout against the fused mean [mm];
+* ``hw_goal_err`` - with the goal moved 20 mm (three directions), the distance to
+  the goal when the motion is finished (``t = tau``) and its largest value after, up
+  to ``3 tau``, as fractions of the shape's range (target: 0.1 %);
+* ``hw_gmr_end_mm`` - how far the fused mean starts and ends from the demos' mean
+  start and goal, wbc's fusion and a plain GMR (no hold, no anchor) beside it;
+* ``hw_fit_ms``, ``hw_step_us`` - fitting one shape (GMR + DMP) and one tick.
 """
 
 from __future__ import annotations
@@ -145,6 +161,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     with single_thread_blas():  # as wbc's own fitting does: same conditions for both
         out.update(_movement_primitives(t_fit, mean, reps, n_step))
     _print_table(out)
+    out.update(run_handwriting(quick))
     return out
 
 
@@ -246,3 +263,168 @@ def _print_table(r: dict[str, Any]) -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     run()
+
+
+# ------------------------------------------------------------- handwriting
+HW_SHIFT_MM = 20.0
+
+
+def handwriting_demos(seed: int, n_demos: int = 7, n: int = 1000,
+                      multimodal: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
+    """One synthetic handwriting shape: ``n_demos`` demos ``(t [s], y (n, 2) [mm])``.
+
+    A start 20-60 mm from the goal (the origin), three decaying wiggles, per-demo
+    deviations and durations (2-4 s); each demo starts at rest and arrives at the goal
+    still moving (5-15 % of its mean speed, as recorded pen strokes do).  Multi-modal:
+    every other demo starts 30-50 mm away on the other side.
+    """
+    rng = np.random.default_rng(seed)
+    start = rng.uniform([-60, -40], [-20, 40])
+    amp = rng.normal(size=(3, 2)) * 12.0 / np.arange(1, 4)[:, None]
+    ph = rng.uniform(0, 2 * np.pi, size=(3, 2))
+    starts = [start]
+    if multimodal:
+        starts.append(start + np.array([rng.uniform(-10, 10),
+                                        rng.choice([-1, 1]) * rng.uniform(30, 50)]))
+    demos = []
+    for i in range(n_demos):
+        st = starts[i % len(starts)] + rng.normal(size=2) * 2.0
+        duration = rng.uniform(2.0, 4.0)
+        t = np.linspace(0.0, duration, n)
+        u = t / duration
+        lam = rng.uniform(0.05, 0.15)
+        p = (1 - lam) * u * u * (3 - 2 * u) + lam * u * u  # dp/du = 2 lam at the end
+        env = 1 - p
+        wig = sum(amp[j] * np.sin(np.pi * (j + 1) * p[:, None] + ph[j]) * (env * p)[:, None]
+                  for j in range(3))
+        dev = rng.normal(size=(2, 2)) * 2.0
+        dv = dev[0] * np.sin(np.pi * p)[:, None] + dev[1] * (np.sin(2 * np.pi * p) * env)[:, None]
+        demos.append((t, st * env[:, None] + wig + dv * (1 - p[:, None] ** 4)))
+    return demos
+
+
+def handwriting_set(n_shapes: int = 12, n_multimodal: int = 4
+                    ) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    """``n_shapes`` shapes, the last ``n_multimodal`` of them multi-modal."""
+    return [handwriting_demos(s, multimodal=s >= n_shapes - n_multimodal)
+            for s in range(n_shapes)]
+
+
+def _goal_errors(rollout: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                 goal: np.ndarray, tau: float, rng: float) -> tuple[float, float]:
+    """Worst distance to a goal moved 20 mm (3 directions) at ``t = tau`` and after."""
+    fin = after = 0.0
+    for d in ([1.0, 0.0], [0.0, 1.0], [-0.7071, 0.7071]):
+        g = goal + HW_SHIFT_MM * np.array(d)
+        tt, yy = rollout(g)
+        k = int(np.argmin(np.abs(tt - tau)))
+        err = np.linalg.norm(yy - g, axis=1) / rng
+        fin, after = max(fin, float(err[k])), max(after, float(err[k:].max()))
+    return fin, after
+
+
+def _handwriting_shape(demos: list[tuple[np.ndarray, np.ndarray]],
+                       config: LearnConfig | None, mp_cls: Any) -> dict[str, float]:
+    """The handwriting figures of one shape."""
+    from wbc.learning import fuse, learn_move
+
+    t0 = time.perf_counter()
+    stage = learn_move(demos, config)
+    fit_ms = (time.perf_counter() - t0) * 1e3
+    f = stage.fusion
+    starts = np.mean([y[0] for _, y in demos], axis=0)
+    goals = np.mean([y[-1] for _, y in demos], axis=0)
+    rng = float(np.ptp(np.vstack([y for _, y in demos]), axis=0).max())
+    plain = fuse(demos, config=FusionConfig(hold=0.0, anchor=0.0))
+    dt = f.t[1] - f.t[0]
+    dmp = stage.position
+    roll = dmp.rollout(dt)
+    repro = float(np.sqrt(np.mean(np.sum((roll.y - f.mean) ** 2, axis=1))))
+
+    def ours(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = dmp.copy().configure(goal=g)
+        r = d.rollout(0.005, t_end=3.0 * d.tau)
+        return r.t, r.y
+
+    fin, after = _goal_errors(ours, dmp.goal, dmp.tau, rng)
+    stage.reset()
+    step_us = _per_call_us(lambda: stage.step(0.01), 200, rounds=3)
+    row = {"repro": repro, "fin": fin, "after": after, "fit_ms": fit_ms, "step_us": step_us,
+           "start_mm": float(np.linalg.norm(f.mean[0] - starts)),
+           "goal_mm": float(np.linalg.norm(f.mean[-1] - goals)),
+           "plain_start_mm": float(np.linalg.norm(plain.mean[0] - starts)),
+           "plain_goal_mm": float(np.linalg.norm(plain.mean[-1] - goals))}
+    if mp_cls is not None:
+        tau = float(f.t[-1])
+        with single_thread_blas():
+            t1 = time.perf_counter()
+            mp = mp_cls(n_dims=2, execution_time=tau, dt=dt, n_weights_per_dim=40)
+            mp.imitate(f.t, f.mean)
+            row["mp_fit_ms"] = (time.perf_counter() - t1) * 1e3
+        mp.configure(start_y=f.mean[0], goal_y=f.mean[-1])
+        tt, yy = mp.open_loop()
+        ref = np.column_stack([np.interp(tt, f.t, f.mean[:, j]) for j in range(2)])
+        row["mp_repro"] = float(np.sqrt(np.mean(np.sum((yy - ref) ** 2, axis=1))))
+
+        def theirs(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            mp.configure(start_y=f.mean[0], goal_y=g)
+            return mp.open_loop(run_t=3.0 * tau)
+
+        row["mp_fin"], row["mp_after"] = _goal_errors(theirs, f.mean[-1], tau, rng)
+    return row
+
+
+def run_handwriting(quick: bool = False, config: LearnConfig | None = None) -> dict[str, Any]:
+    """The handwriting figures (see the module docstring), wbc beside movement_primitives."""
+    shapes = handwriting_set(6, 2) if quick else handwriting_set()
+    try:
+        mp_cls, _ = _import_mp_dmp()
+    except ImportError:  # pragma: no cover - a dev dependency
+        mp_cls = None
+    rows = [_handwriting_shape(demos, config, mp_cls) for demos in shapes]
+
+    def agg(key: str) -> tuple[float | None, float | None]:
+        vals = [r[key] for r in rows if key in r]
+        return (float(np.mean(vals)), float(np.max(vals))) if vals else (None, None)
+
+    out: dict[str, Any] = {"hw_shapes": len(shapes), "hw_multimodal": 2 if quick else 4}
+    for key, name in (("repro", "hw_repro_mm"), ("fin", "hw_goal_err_finished"),
+                      ("after", "hw_goal_err_after"), ("start_mm", "hw_gmr_start_mm"),
+                      ("goal_mm", "hw_gmr_goal_mm"), ("plain_start_mm", "hw_plain_gmr_start_mm"),
+                      ("plain_goal_mm", "hw_plain_gmr_goal_mm"), ("fit_ms", "hw_fit_ms"),
+                      ("step_us", "hw_step_us"), ("mp_repro", "hw_mp_repro_mm"),
+                      ("mp_fin", "hw_mp_goal_err_finished"), ("mp_after", "hw_mp_goal_err_after"),
+                      ("mp_fit_ms", "hw_mp_fit_ms")):
+        out[f"{name}_mean"], out[f"{name}_worst"] = agg(key)
+    _print_handwriting(out)
+    return out
+
+
+def _print_handwriting(r: dict[str, Any]) -> None:
+    def f(v: Any, fmt: str) -> str:
+        return "n/a" if v is None else format(v, fmt)
+
+    def ratio(a: Any, b: Any) -> str:
+        return "n/a" if a is None or b is None or a == 0 else f"{b / a:.2f}"
+
+    print(f"learning: handwriting, {r['hw_shapes']} 2-D shapes x 7 demos in mm "
+          f"({r['hw_multimodal']} multi-modal), goal moved {HW_SHIFT_MM:g} mm")
+    print(f"{'figure (mean / worst over shapes)':<38}{'wbc':>20}{'movement_primitives':>22}"
+          f"{'mp / wbc':>12}")
+    rows = [("repro RMS to the fused mean [mm]", "hw_repro_mm", "hw_mp_repro_mm", ".3f"),
+            ("goal error when finished [of range]", "hw_goal_err_finished",
+             "hw_mp_goal_err_finished", ".1e"),
+            ("goal error after finished [of range]", "hw_goal_err_after",
+             "hw_mp_goal_err_after", ".1e"),
+            ("fused start off the demos' [mm]", "hw_gmr_start_mm", "hw_plain_gmr_start_mm", ".3f"),
+            ("fused goal off the demos' [mm]", "hw_gmr_goal_mm", "hw_plain_gmr_goal_mm", ".3f"),
+            ("fit [ms] (wbc: GMR + DMP)", "hw_fit_ms", "hw_mp_fit_ms", ".1f"),
+            ("step [us]", "hw_step_us", None, ".2f")]
+    for name, ours, theirs, fmt in rows:
+        a = f"{f(r[ours + '_mean'], fmt)} / {f(r[ours + '_worst'], fmt)}"
+        b = ("" if theirs is None
+             else f"{f(r[theirs + '_mean'], fmt)} / {f(r[theirs + '_worst'], fmt)}")
+        rt = "" if theirs is None else ratio(r[ours + "_worst"], r[theirs + "_worst"])
+        print(f"{name:<38}{a:>20}{b:>22}{rt:>12}")
+    print("(fused start/goal: movement_primitives has no fusion; its column is a plain GMR, "
+          "no hold, no anchor)")

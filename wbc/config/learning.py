@@ -215,6 +215,9 @@ class FusionModel(Strict):
     means: list[list[Finite]]
     covariances: list[list[list[Finite]]]
     bic: dict[str, float] = {}
+    anchor: float = Field(default=0.0, ge=0.0, le=0.5)
+    anchor_start: list[Finite] | None = None
+    anchor_goal: list[Finite] | None = None
 
     @model_validator(mode="after")
     def _mixture(self) -> FusionModel:
@@ -226,6 +229,9 @@ class FusionModel(Strict):
         if len(self.covariances) != k or any(len(c) != d or any(len(r) != d for r in c)
                                             for c in self.covariances):
             raise ValueError(f"covariances must be {k} matrices of {d}x{d}")
+        for end in (self.anchor_start, self.anchor_goal):
+            if end is not None and len(end) != d - 1:
+                raise ValueError(f"anchor_start and anchor_goal need {d - 1} numbers")
         for i, c in enumerate(self.covariances):
             a = np.asarray(c, dtype=float)
             if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12 * float(np.abs(a).max() or 1.0)):

@@ -82,6 +82,39 @@ class Fusion:
     durations: tuple[float, ...]
     gmm: GMM
     bic: dict[int, float] = field(default_factory=dict)
+    #: fraction of the duration over which the mean is blended onto ``anchor_start`` and
+    #: ``anchor_goal`` at rest (0: GMR's mean as it is); see :meth:`end_correction`
+    anchor: float = 0.0
+    anchor_start: NDArray[np.float64] | None = None
+    anchor_goal: NDArray[np.float64] | None = None
+
+    def end_correction(self, u: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+        """What the anchoring adds to GMR's mean and its ``u``-derivatives at ``u``.
+
+        GMR's mean does not pass through the demonstrations' mean start and goal: its
+        local linear models carry slopes to the ends, and on demonstrations from
+        several start regions (multi-modal) the mixture blends them (3-8 mm off on
+        handwriting).  Over ``w = anchor`` at each end a quintic Hermite blend adds the
+        difference in value and slope, ``dp H0(x) + dv w H1(x)`` (``x = u / w``, mirrored
+        at the end), so the mean starts at ``anchor_start`` and ends at ``anchor_goal``
+        with zero velocity, its curvature there unchanged, and stays C2 at ``x = 1``.
+        """
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        n = len(self.names)
+        c, c1, c2 = (np.zeros((u.size, n)) for _ in range(3))
+        w = self.anchor
+        if w <= 0.0 or self.anchor_start is None or self.anchor_goal is None:
+            return c, c1, c2
+        m, _, d1, _ = _regress(self.gmm, np.array([0.0, 1.0]))
+        for x, sign, dp, dv in (((u / w), 1.0, self.anchor_start - m[0], -d1[0]),
+                                ((1.0 - u) / w, -1.0, self.anchor_goal - m[1], -d1[1])):
+            inside = x < 1.0
+            xi = x[inside]
+            h0, h1, g0, g1, e0, e1 = _quintic(xi)
+            c[inside] += np.outer(h0, dp) + sign * w * np.outer(h1, dv)
+            c1[inside] += sign * np.outer(g0, dp) / w + np.outer(g1, dv)
+            c2[inside] += np.outer(e0, dp) / w**2 + sign * np.outer(e1, dv) / w
+        return c, c1, c2
 
     @property
     def n_components(self) -> int:
@@ -102,6 +135,8 @@ class Fusion:
         u = np.atleast_1d(np.asarray(u, dtype=float))
         mean = self.gmm.predict(np.array([0]), u[:, None])
         _, cov, _, _ = _regress(self.gmm, u)
+        if self.anchor > 0.0:
+            mean = mean + self.end_correction(u)[0]
         return mean, cov
 
     def derivatives(self, u: ArrayLike | None = None
@@ -109,6 +144,9 @@ class Fusion:
         """Mean and its exact first and second derivatives **in seconds**, at ``u``."""
         u = self.u if u is None else np.atleast_1d(np.asarray(u, dtype=float))
         mean, _, d1, d2 = _regress(self.gmm, u)
+        if self.anchor > 0.0:
+            c, c1, c2 = self.end_correction(u)
+            mean, d1, d2 = mean + c, d1 + c1, d2 + c2
         return mean, d1 / self.duration, d2 / self.duration**2
 
     def to_dict(self) -> dict[str, Any]:
@@ -117,7 +155,9 @@ class Fusion:
             "names": list(self.names), "n_out": int(self.u.size), "duration": self.duration,
             "durations": list(self.durations), "priors": self.gmm.priors.tolist(),
             "means": self.gmm.means.tolist(), "covariances": self.gmm.covariances.tolist(),
-            "bic": {str(k): v for k, v in self.bic.items()},
+            "bic": {str(k): v for k, v in self.bic.items()}, "anchor": self.anchor,
+            "anchor_start": None if self.anchor_start is None else self.anchor_start.tolist(),
+            "anchor_goal": None if self.anchor_goal is None else self.anchor_goal.tolist(),
         }
 
     @classmethod
@@ -135,9 +175,19 @@ class Fusion:
         gmm = GMM(n_components=k, priors=priors, means=means, covariances=covs)
         u = np.linspace(0.0, 1.0, int(data["n_out"]))
         mean, cov, _, _ = _regress(gmm, u)
-        return cls(names=names, u=u, mean=mean, cov=cov, duration=float(data["duration"]),
-                   durations=tuple(float(x) for x in data["durations"]), gmm=gmm,
-                   bic={int(k): float(v) for k, v in data.get("bic", {}).items()})
+        ends = [None if data.get(key) is None else np.asarray(data[key], dtype=float)
+                for key in ("anchor_start", "anchor_goal")]
+        for e in ends:
+            if e is not None and e.shape != (d - 1,):
+                raise ValueError(f"the anchors must have {d - 1} entries, got {e.shape}")
+        out = cls(names=names, u=u, mean=mean, cov=cov, duration=float(data["duration"]),
+                  durations=tuple(float(x) for x in data["durations"]), gmm=gmm,
+                  bic={int(k): float(v) for k, v in data.get("bic", {}).items()},
+                  anchor=float(data.get("anchor", 0.0)), anchor_start=ends[0],
+                  anchor_goal=ends[1])
+        if out.anchor > 0.0:
+            out.mean = out.mean + out.end_correction(u)[0]
+        return out
 
     def plot(self, path: str | Path | None = None,
              demos: Sequence[tuple[ArrayLike, ArrayLike]] | None = None,
@@ -340,6 +390,40 @@ def _fuse(demos: Sequence[tuple[ArrayLike, ArrayLike]], names: Sequence[str] | N
     u_out = np.linspace(0.0, 1.0, n_out)
     mean = gmm.predict(np.array([0]), u_out[:, None])
     _, cov, _, _ = _regress(gmm, u_out)
-    return Fusion(names=names, u=u_out, mean=mean, cov=cov,
-                  duration=float(np.mean(durations)), durations=tuple(durations), gmm=gmm,
-                  bic=bics if len(candidates) > 1 else {})
+    fusion = Fusion(names=names, u=u_out, mean=mean, cov=cov,
+                    duration=float(np.mean(durations)), durations=tuple(durations), gmm=gmm,
+                    bic=bics if len(candidates) > 1 else {})
+    if cfg.anchor > 0.0:
+        fusion.anchor = float(cfg.anchor)
+        fusion.anchor_start = np.mean([_end_value(t, y, 0) for t, y in zip(ts, ys, strict=True)],
+                                      axis=0)
+        fusion.anchor_goal = np.mean([_end_value(t, y, -1) for t, y in zip(ts, ys, strict=True)],
+                                     axis=0)
+        fusion.mean = fusion.mean + fusion.end_correction(u_out)[0]
+    return fusion
+
+
+#: fraction of a demonstration whose samples estimate its start (or goal) value
+END_WINDOW = 0.02
+
+
+def _end_value(t: NDArray[np.float64], y: NDArray[np.float64], end: int) -> NDArray[np.float64]:
+    """A demonstration's value at its start (``end = 0``) or goal (``-1``): a least-squares
+    line over its first (last) 2 % of duration, evaluated at the end (it averages sensor
+    noise; the end sample itself when the window holds fewer than 3 samples)."""
+    u = (t - t[0]) / (t[-1] - t[0])
+    sel = u <= END_WINDOW if end == 0 else u >= 1.0 - END_WINDOW
+    if sel.sum() < 3:
+        return y[end].copy()
+    a = np.column_stack([np.ones(int(sel.sum())), u[sel] - u[end]])
+    coef, *_ = np.linalg.lstsq(a, y[sel], rcond=None)
+    return coef[0]
+
+
+def _quintic(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Quintic Hermite basis on [0, 1]: ``H0`` (value 1 at 0) and ``H1`` (slope 1 at 0),
+    both 0 with zero slope and curvature at 1, and their first two derivatives."""
+    x2, x3 = x * x, x * x * x
+    return (1 - 10 * x3 + 15 * x3 * x - 6 * x3 * x2, x - 6 * x3 + 8 * x3 * x - 3 * x3 * x2,
+            -30 * x2 + 60 * x3 - 30 * x3 * x, 1 - 18 * x2 + 32 * x3 - 15 * x3 * x,
+            -60 * x + 180 * x2 - 120 * x3, -36 * x + 96 * x2 - 60 * x3)
