@@ -277,3 +277,31 @@ def test_fit_rejects_bad_input() -> None:
         DMP(3).fit(t, bad)
     with pytest.raises(ValueError, match="scaling"):
         DMP(3, scaling="none")  # type: ignore[arg-type]
+
+
+def test_lwr_approximator_local_lines_fit_closer_with_fewer_basis_functions(tmp_path) -> None:
+    """The second function approximator (dmpbbo's LWR: a line per basis function),
+    selectable in LearnConfig: with 10 basis functions it reproduces the curved path
+    ~7 times closer than the RBFN of (A4); step, rollout and files agree."""
+    from wbc.learning import load_dmp, save_dmp
+
+    t, y = _curved()
+    rng = np.ptp(y, axis=0)
+
+    def err(d: DMP) -> float:
+        return float((np.sqrt(np.mean((d.rollout(t[1] - t[0]).y - y) ** 2, axis=0)) / rng).max())
+
+    rbfn = DMP(3, n_basis=10).fit(t, y)
+    lwr = DMP(3, n_basis=10, approximator="lwr").fit(t, y)
+    assert lwr.weights.shape == (3, 20)
+    assert err(lwr) < 0.2 * err(rbfn), (err(lwr), err(rbfn))
+    for method in ("lstsq", "lwr"):
+        assert err(DMP(3, n_basis=10, approximator="lwr").fit(t, y, method=method)) < 0.01
+    lwr.configure(goal=lwr.goal + 0.02)
+    roll = lwr.rollout(0.01, t_end=1.2 * T)
+    st = lwr.stepper()
+    np.testing.assert_allclose([st.step(0.01).y for _ in range(roll.t.size - 1)], roll.y[1:],
+                               atol=1e-9)
+    back = load_dmp(save_dmp(lwr, tmp_path / "lwr.json"))
+    assert back.approximator == "lwr"
+    np.testing.assert_allclose(back.rollout(0.01).y, lwr.rollout(0.01).y, rtol=1e-12)

@@ -31,7 +31,7 @@ def test_gmr_over_four_noisy_demos_beats_every_single_demo(refs) -> None:
 
 
 def test_mean_is_gmrs_and_covariance_matches_gmrs_conditional(demos4) -> None:
-    fusion = fuse(_series(demos4), names="xyzf", config=FusionConfig(n_components=6))
+    fusion = fuse(_series(demos4), names="xyzf", config=FusionConfig(n_components=6, anchor=0.0))
     u = np.array([0.0, 0.13, 0.5, 0.77, 1.0])
     mean, cov = fusion.predict(u)
     np.testing.assert_allclose(mean, fusion.gmm.predict(np.array([0]), u[:, None]), atol=1e-12)
@@ -120,3 +120,40 @@ def test_fuse_rejects_inconsistent_input(demos4) -> None:
         fuse([])
     with pytest.raises(ValueError):
         FusionConfig(n_components=0)
+
+
+def _multimodal(seed: int = 8) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Seven 2-D handwriting demos [mm] from two start regions 30-50 mm apart."""
+    from wbc.bench.learning import handwriting_demos
+
+    return handwriting_demos(seed, multimodal=True)
+
+
+def test_anchored_mean_starts_and_ends_on_the_demos_mean_even_multimodal() -> None:
+    """Issue 18: the fused mean starts and ends within 0.1 % of the range of the demos'
+    mean start and goal (GMR alone: 3-8 mm off on multi-modal handwriting), at rest,
+    with K still chosen by BIC; elsewhere it is GMR's mean."""
+    demos = _multimodal()
+    starts = np.mean([y[0] for _, y in demos], axis=0)
+    goals = np.mean([y[-1] for _, y in demos], axis=0)
+    rng = np.ptp(np.vstack([y for _, y in demos]), axis=0).max()
+    assert np.ptp([y[0] for _, y in demos], axis=0).max() > 25.0  # two start regions
+    fused = fuse(demos)  # the defaults: BIC, anchor 0.1
+    plain = fuse(demos, config=FusionConfig(anchor=0.0))
+    assert fused.bic and fused.n_components == min(fused.bic, key=fused.bic.get)
+    assert np.linalg.norm(plain.mean[0] - starts) > 1e-3 * rng  # the problem is real
+    assert np.linalg.norm(fused.mean[0] - starts) < 1e-3 * rng
+    assert np.linalg.norm(fused.mean[-1] - goals) < 1e-3 * rng
+    mean, d1, d2 = fused.derivatives(np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_allclose(d1[[0, 2]], 0.0, atol=1e-9)  # at rest at both ends
+    np.testing.assert_allclose(mean[1], plain.derivatives(np.array([0.5]))[0][0], atol=1e-9)
+    # exact derivatives through the blend (finite differences)
+    u = np.linspace(0.0, 1.0, 20001)
+    m, v, a = fused.derivatives(u)
+    tt = u * fused.duration
+    np.testing.assert_allclose(v[3:-3], np.gradient(m, tt, axis=0)[3:-3],
+                               atol=1e-5 * np.abs(v).max())
+    np.testing.assert_allclose(a[3:-3], np.gradient(v, tt, axis=0)[3:-3],
+                               atol=2e-3 * np.abs(a).max())
+    back = Fusion.from_dict(fused.to_dict())
+    np.testing.assert_allclose(back.mean, fused.mean, atol=1e-12)

@@ -40,8 +40,10 @@ AMPLITUDE_TOL: float = 0.5
 ROLLOUT_A6_WEIGHT: float = 1e-2
 #: the fit also asks the DMP to rest at the goal for this fraction of tau after the end
 FIT_TAIL: float = 0.5
-#: weight of each tail sample against one of the demonstration in the "rollout" fit
-FIT_TAIL_WEIGHT: float = 1.0
+#: weight of each tail sample against one of the demonstration in the "rollout" fit:
+#: 100 puts a shifted goal within 0.1 % of the range when the motion is finished
+#: (2e-4 worst on the bench's handwriting; 1.4e-3 with 1; docs/learning.md)
+FIT_TAIL_WEIGHT: float = 100.0
 #: ridge of the normal equations, relative to their mean diagonal
 FIT_RIDGE: float = 1e-10
 
@@ -78,10 +80,10 @@ class FusionConfig(Strict):
     samples_per_demo: int | None = Field(default=150, ge=10, le=MAX_OUT)
     #: each demonstration is held at its first and last values for this fraction of its
     #: duration before and after (in normalised time) while fitting the mixture
-    hold: float = Field(default=0.05, ge=0.0, le=1.0)
+    hold: float = Field(default=0.02, ge=0.0, le=1.0)
     #: the fused mean is blended, over this fraction of the duration at each end, onto
     #: the demonstrations' mean start and mean goal, at rest (0: GMR's mean as it is)
-    anchor: float = Field(default=0.0, ge=0.0, le=0.5)
+    anchor: float = Field(default=0.1, ge=0.0, le=0.5)
     #: points of the fused trajectory; None: the median length of the demonstrations
     n_out: int | None = Field(default=None, ge=10, le=MAX_OUT)
     #: covariance floor, in units of each signal's standard deviation squared
