@@ -53,7 +53,9 @@ from wbc.learning.stage_data import StageTask
 STAGE_FORMAT = "wbc.learning.stage"
 DMP_FORMAT = "wbc.learning.dmp"
 #: bump when the layout changes; readers accept this version and older ones
-VERSION = 1
+#: (2: start/goal velocity, approximator, goal response, the GMR anchors; a version-1
+#: file reads as it was written: rbfn, the spring goal response, no anchors)
+VERSION = 2
 
 M = TypeVar("M", bound=BaseModel)
 
