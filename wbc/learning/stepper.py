@@ -54,6 +54,18 @@ _U_MAX = 4.0
 _TABLE_INTERVALS = 8192
 
 
+def _hermite(u_prog: float) -> tuple[int, float, float, float, float]:
+    """The table interval of progress ``u`` and its cubic-Hermite weights."""
+    x = (u_prog if u_prog < _U_MAX else _U_MAX) * (_TABLE_INTERVALS / _U_MAX)
+    j = int(x)
+    if j >= _TABLE_INTERVALS:
+        j = _TABLE_INTERVALS - 1
+    f = x - j
+    f2 = f * f
+    f3 = f2 * f
+    return (j, 2.0 * f3 - 3.0 * f2 + 1.0, f3 - 2.0 * f2 + f, 3.0 * f2 - 2.0 * f3, f3 - f2)
+
+
 class PhaseLockedDMP(Protocol):
     """What :class:`PhaseStepper` reads from a DMP (see :class:`~wbc.learning.dmp.DMP`).
 
@@ -264,15 +276,7 @@ class PhaseStepper:
     @staticmethod
     def _mixture(u_prog: float, tab: list[list[float]], dtab: list[list[float]]
                  ) -> list[float]:
-        x = min(u_prog, _U_MAX) * (_TABLE_INTERVALS / _U_MAX)
-        j = min(int(x), _TABLE_INTERVALS - 1)
-        f = x - j
-        f2 = f * f
-        f3 = f2 * f
-        h00 = 2.0 * f3 - 3.0 * f2 + 1.0
-        h10 = f3 - 2.0 * f2 + f
-        h01 = 3.0 * f2 - 2.0 * f3
-        h11 = f3 - f2
+        j, h00, h10, h01, h11 = _hermite(u_prog)
         return [h00 * a + h10 * b + h01 * c + h11 * d
                 for a, b, c, d in zip(tab[j], dtab[j], tab[j + 1], dtab[j + 1], strict=True)]
 
@@ -489,17 +493,7 @@ class PhaseStepper:
         u_prog = sig * self._inv_tau
         s = math.exp(-self._alpha * u_prog)
         # forcing mixture: cubic Hermite on the table
-        x = (u_prog if u_prog < _U_MAX else _U_MAX) * self._inv_du
-        j = int(x)
-        if j >= _TABLE_INTERVALS:
-            j = _TABLE_INTERVALS - 1
-        f = x - j
-        f2 = f * f
-        f3 = f2 * f
-        h00 = 2.0 * f3 - 3.0 * f2 + 1.0
-        h10 = f3 - 2.0 * f2 + f
-        h01 = 3.0 * f2 - 2.0 * f3
-        h11 = f3 - f2
+        j, h00, h10, h01, h11 = _hermite(u_prog)
         t0, d0, t1, d1 = self._tab[j], self._dtab[j], self._tab[j + 1], self._dtab[j + 1]
         kp, kr = self.speed, self.speed_rate
         k2 = kp * kp
