@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from wbc.learning import DMP
-from wbc.learning.dmp import rotation_between
+from wbc.learning.rotation import rotation_between
 
 T = 2.0
 N = 1001
@@ -83,7 +83,7 @@ def test_rollout_solves_the_papers_equations() -> None:
     linear, so the error is O(dt^2): ~5e-5 of the range at 10 ms, 100 times less at 1 ms.
     """
     t, y = _curved()
-    dmp = DMP(3).fit(t, y)
+    dmp = DMP(3, goal_response="spring").fit(t, y)  # (A8-A10) alone
     dmp.configure(goal=dmp.goal + [0.05, -0.03, 0.02], start=dmp.start + 0.01)
     x0 = np.concatenate([dmp.start, np.zeros(3)])
     errs = []
@@ -238,19 +238,6 @@ def test_similarity_scaling_rotates_and_scales_the_whole_path() -> None:
     np.testing.assert_allclose(gen.y, expected, atol=1e-9)
 
 
-def test_rotation_between() -> None:
-    rng = np.random.default_rng(3)
-    for n in (2, 3, 5):
-        a, b = rng.normal(size=n), rng.normal(size=n)
-        r = rotation_between(a, b)
-        np.testing.assert_allclose(r @ r.T, np.eye(n), atol=1e-12)
-        assert np.linalg.det(r) == pytest.approx(1.0)
-        np.testing.assert_allclose(r @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-12)
-        r2 = rotation_between(a, -a)
-        np.testing.assert_allclose(r2 @ a, -a, atol=1e-12)
-        assert np.linalg.det(r2) == pytest.approx(1.0)
-
-
 def test_pause_and_resume_follow_the_same_path() -> None:
     t, y = _curved()
     dmp = DMP(3).fit(t, y)
@@ -290,3 +277,31 @@ def test_fit_rejects_bad_input() -> None:
         DMP(3).fit(t, bad)
     with pytest.raises(ValueError, match="scaling"):
         DMP(3, scaling="none")  # type: ignore[arg-type]
+
+
+def test_lwr_approximator_local_lines_fit_closer_with_fewer_basis_functions(tmp_path) -> None:
+    """The second function approximator (dmpbbo's LWR: a line per basis function),
+    selectable in LearnConfig: with 10 basis functions it reproduces the curved path
+    ~7 times closer than the RBFN of (A4); step, rollout and files agree."""
+    from wbc.learning import load_dmp, save_dmp
+
+    t, y = _curved()
+    rng = np.ptp(y, axis=0)
+
+    def err(d: DMP) -> float:
+        return float((np.sqrt(np.mean((d.rollout(t[1] - t[0]).y - y) ** 2, axis=0)) / rng).max())
+
+    rbfn = DMP(3, n_basis=10).fit(t, y)
+    lwr = DMP(3, n_basis=10, approximator="lwr").fit(t, y)
+    assert lwr.weights.shape == (3, 20)
+    assert err(lwr) < 0.2 * err(rbfn), (err(lwr), err(rbfn))
+    for method in ("lstsq", "lwr"):
+        assert err(DMP(3, n_basis=10, approximator="lwr").fit(t, y, method=method)) < 0.01
+    lwr.configure(goal=lwr.goal + 0.02)
+    roll = lwr.rollout(0.01, t_end=1.2 * T)
+    st = lwr.stepper()
+    np.testing.assert_allclose([st.step(0.01).y for _ in range(roll.t.size - 1)], roll.y[1:],
+                               atol=1e-9)
+    back = load_dmp(save_dmp(lwr, tmp_path / "lwr.json"))
+    assert back.approximator == "lwr"
+    np.testing.assert_allclose(back.rollout(0.01).y, lwr.rollout(0.01).y, rtol=1e-12)

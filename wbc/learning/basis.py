@@ -8,6 +8,17 @@ come from the spacing: neighbouring Gaussians cross at ``overlap`` (0.5 by defau
 ``d_i = ln(1/overlap) / ((c_{i+1} - c_i) / 2)^2``; the last one reuses its
 neighbour's spacing.
 
+Two function approximators share the basis (``approximator``, as dmpbbo's
+``FunctionApproximatorRBFN`` and ``FunctionApproximatorLWR``):
+
+* ``"rbfn"`` (the paper's (A4)): a weight per basis function, ``m(s) = sum_i psi_i w_i``;
+* ``"lwr"``: a local line per basis function (locally weighted regression, Atkeson
+  and Schaal), ``m(s) = sum_i psi_i (w_i + v_i (s - c_i))``: twice the parameters,
+  and a curved forcing term needs fewer basis functions.
+
+Both are linear in their parameters: :meth:`GaussianBasis.features` is the design
+row (``N`` or ``2 N`` columns) every fit of :mod:`wbc.learning.dmp` solves over.
+
 The normalised mixture is evaluated as a softmax of ``-d_i (s - c_i)^2`` (shifting by
 the largest exponent), so it never divides 0 by 0 far from the centres, e.g. after the
 nominal end when ``s`` keeps decaying towards 0.
@@ -20,7 +31,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wbc.learning.canonical import ALPHA_PHASE
+from wbc.config.learning import ALPHA_PHASE, MAX_ALPHA_PHASE, MAX_BASIS, Approximator
 
 
 class GaussianBasis:
@@ -38,8 +49,11 @@ class GaussianBasis:
 
     def __init__(self, n_basis: int = 40, alpha_phase: float = ALPHA_PHASE,
                  overlap: float = 0.5) -> None:
-        if int(n_basis) != n_basis or n_basis < 2:
-            raise ValueError(f"n_basis must be an integer >= 2, got {n_basis!r}")
+        if int(n_basis) != n_basis or not 2 <= n_basis <= MAX_BASIS:
+            raise ValueError(f"n_basis must be an integer in [2, {MAX_BASIS}], got {n_basis!r}")
+        if not (math.isfinite(alpha_phase) and 0.0 < alpha_phase <= MAX_ALPHA_PHASE):
+            raise ValueError(f"alpha_phase must lie in (0, {MAX_ALPHA_PHASE:g}], "
+                             f"got {alpha_phase!r}")
         if not 0.0 < overlap < 1.0:
             raise ValueError(f"overlap must lie in (0, 1), got {overlap!r}")
         self.n_basis = int(n_basis)
@@ -81,3 +95,26 @@ class GaussianBasis:
         dz = -2.0 * self.widths * diff
         de = e * (dz - np.sum(e * dz, axis=1, keepdims=True))
         return e, de
+
+    def n_features(self, approximator: Approximator = "rbfn") -> int:
+        """Parameters per dimension: ``N`` (``"rbfn"``) or ``2 N`` (``"lwr"``)."""
+        return self.n_basis * (2 if approximator == "lwr" else 1)
+
+    def features(self, s: ArrayLike, approximator: Approximator = "rbfn"
+                 ) -> NDArray[np.float64]:
+        """The design row of the mixture: ``psi_i`` (rbfn), then ``psi_i (s - c_i)`` (lwr)."""
+        psi = self.normalized(s)
+        if approximator == "rbfn":
+            return psi
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return np.hstack([psi, psi * (s[:, None] - self.centers)])
+
+    def features_with_derivative(self, s: ArrayLike, approximator: Approximator = "rbfn"
+                                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`features` and its derivative with respect to ``s``."""
+        psi, dpsi = self.normalized_with_derivative(s)
+        if approximator == "rbfn":
+            return psi, dpsi
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        diff = s[:, None] - self.centers
+        return np.hstack([psi, psi * diff]), np.hstack([dpsi, dpsi * diff + psi])
