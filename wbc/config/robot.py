@@ -1,19 +1,32 @@
 """Schema of a robot description YAML (``robots/*.yaml``).
 
-A robot description names a URDF, the controlled joints (everything else is
-locked at ``locked_pose``), the EE frame, the recovery joints of (A22-A23), the
-reference posture, velocity-limit overrides and the simplified collision model:
-capsules in link frames (m) that cover the link meshes, used for the
-robot-obstacle distance of (A19).
+A robot description names a URDF, the controlled joints (``all``, or a list:
+everything else is locked at ``locked_pose``), whether the root is a floating
+base (a free-flyer joint, ``root_joint``: its 6 velocities are variables with
+no limits), the frames of interest (``ee_frame``, and named ``frames``, both
+optional), the recovery joints of (A22-A23), the reference posture,
+velocity-limit overrides and the simplified collision model: capsules in link
+frames (m) that cover the link meshes, used for the robot-obstacle distance of
+(A19).
+
+Joint values (``locked_pose``, ``reference_posture``) are one number for a
+joint with one degree of freedom, in its own unit (rad, or m for a prismatic
+joint; a continuous joint's angle too, not its (cos, sin) pair), or the
+joint's ``nq`` configuration values for any other joint (a spherical joint's
+quaternion x, y, z, w).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
 from wbc.config.base import Strict
+
+#: a joint's value: one number (1-DOF joints), or its nq configuration values
+JointValue = float | list[float]
 
 
 class UrdfSource(Strict):
@@ -52,11 +65,16 @@ class RobotConfig(Strict):
 
     name: str
     urdf: UrdfSource
-    controlled_joints: list[str] = Field(min_length=1)
-    ee_frame: str
-    locked_pose: dict[str, float] = Field(default_factory=dict)
+    controlled_joints: Annotated[list[str], Field(min_length=1)] | Literal["all"]
+    #: the root is a free-flyer (``root_joint``), always controlled, never limited
+    floating_base: bool = False
+    #: the EE frame (the carry's hand; the ``ee`` alias of the frames), if any
+    ee_frame: str | None = None
+    #: named frames of interest: name -> URDF frame (tasks may use either)
+    frames: dict[str, str] = Field(default_factory=dict)
+    locked_pose: dict[str, JointValue] = Field(default_factory=dict)
     recovery_joints: list[str] = Field(default_factory=list)
-    reference_posture: dict[str, float] = Field(default_factory=dict)
+    reference_posture: dict[str, JointValue] = Field(default_factory=dict)
     velocity_limits: dict[str, float] = Field(default_factory=dict)
     collision: dict[str, list[Capsule]] = Field(default_factory=dict)
     #: set by the loader: the folder of the YAML file, for relative paths
@@ -70,10 +88,11 @@ class RobotConfig(Strict):
                 raise ValueError(f"velocity limit of '{k}' must be > 0 rad/s, got {x}")
         return v
 
-    @field_validator("controlled_joints")
+    @field_validator("controlled_joints", "recovery_joints")
     @classmethod
-    def _unique(cls, v: list[str]) -> list[str]:
-        dup = sorted({j for j in v if v.count(j) > 1})
-        if dup:
-            raise ValueError(f"joints listed twice: {dup}")
+    def _unique(cls, v: list[str] | str) -> list[str] | str:
+        if isinstance(v, list):
+            dup = sorted({j for j in v if v.count(j) > 1})
+            if dup:
+                raise ValueError(f"joints listed twice: {dup}")
         return v

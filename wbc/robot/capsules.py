@@ -18,8 +18,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    import pinocchio as pin
+
     from wbc.config.robot import Capsule
-    from wbc.robot.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -41,11 +42,12 @@ class ClosestPair:
 
 
 class CapsuleModel:
-    """Capsules attached to robot links; placed in the world from the model's frames."""
+    """Capsules attached to robot links; placed in the world from the frame
+    placements of a pinocchio ``data`` (the robot model's, updated every tick)."""
 
-    def __init__(self, robot: RobotModel, links: list[str], frame_ids: np.ndarray,
+    def __init__(self, data: pin.Data, links: list[str], frame_ids: np.ndarray,
                  a_local: np.ndarray, b_local: np.ndarray, radius: np.ndarray) -> None:
-        self.robot = robot
+        self.data = data              # pinocchio data whose oMf place the capsules
         self.links = links            # link name of each capsule
         self.frame_ids = frame_ids    # (C,) pinocchio frame of each capsule
         self.a_local = a_local        # (C, 3) in the link frame
@@ -60,17 +62,19 @@ class CapsuleModel:
         self._fids = [int(f) for f in frame_ids]
 
     @classmethod
-    def from_config(cls, robot: RobotModel, links: Mapping[str, Sequence[Capsule]]) -> CapsuleModel:
+    def from_config(cls, model: pin.Model, data: pin.Data,
+                    links: Mapping[str, Sequence[Capsule]]) -> CapsuleModel:
+        """Capsules (link frame, m) per link name of ``model``, placed by ``data``."""
         names, fids, a, b, r = [], [], [], [], []
         for link, caps in links.items():
-            fid = robot.model.getFrameId(link)
+            fid = model.getFrameId(link)
             for c in caps:
                 names.append(link)
                 fids.append(fid)
                 a.append(c.a)
                 b.append(c.b)
                 r.append(c.radius)
-        return cls(robot, names, np.array(fids, dtype=int), np.array(a, float).reshape(-1, 3),
+        return cls(data, names, np.array(fids, dtype=int), np.array(a, float).reshape(-1, 3),
                    np.array(b, float).reshape(-1, 3), np.array(r, float))
 
     def __len__(self) -> int:
@@ -78,7 +82,7 @@ class CapsuleModel:
 
     def world_segments(self) -> tuple[np.ndarray, np.ndarray]:
         """World endpoints ``(A, B)``, each (C, 3), at the last ``robot.update``."""
-        oMf = self.robot.data.oMf
+        oMf = self.data.oMf
         C = len(self)
         R = np.empty((C, 3, 3))
         t = np.empty((C, 3))
@@ -164,3 +168,38 @@ def segment_point_distances(A: np.ndarray, B: np.ndarray, radius: np.ndarray,
     d = np.sqrt(d2, out=d2)
     d -= radius[:, None]
     return d, t
+
+
+def segment_segment_closest(P0: np.ndarray, P1: np.ndarray, Q0: np.ndarray, Q1: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points of K pairs of segments ``P0-P1`` and ``Q0-Q1`` (each (K, 3), m):
+    returns ``(p, q)``, each (K, 3), with ``|p - q|`` the segments' distance.
+
+    The clamped closed form (Ericson, *Real-Time Collision Detection*, 5.1.9),
+    vectorised over the pairs; degenerate (point) segments and parallel ones
+    are handled (a parallel pair takes the closest point of ``P0``'s
+    projection, clamped).
+    """
+    d1 = P1 - P0
+    d2 = Q1 - Q0
+    r = P0 - Q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    tiny = 1e-18
+    denom = a * e - b * b
+    safe_a = np.where(a > tiny, a, 1.0)
+    safe_e = np.where(e > tiny, e, 1.0)
+    # s on P's segment for the infinite lines (0 when parallel or P is a point)
+    s = np.where((a > tiny) & (denom > tiny * np.maximum(a * e, tiny)),
+                 np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
+    t = np.where(e > tiny, (b * s + f) / safe_e, 0.0)
+    # t outside [0, 1]: clamp it and recompute s for the clamped t
+    t_lo, t_hi = t < 0.0, t > 1.0
+    t = np.clip(t, 0.0, 1.0)
+    s = np.where(t_lo, np.clip(-c / safe_a, 0.0, 1.0), s)
+    s = np.where(t_hi, np.clip((b - c) / safe_a, 0.0, 1.0), s)
+    s = np.where(a > tiny, s, 0.0)
+    return P0 + s[:, None] * d1, Q0 + t[:, None] * d2
