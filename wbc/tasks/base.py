@@ -1,21 +1,38 @@
 """The task abstraction: a desired joint-velocity relation ``J q' = b``.
 
-Convention (the paper's): a task has an error ``e(q)`` = target - current, and a
-task Jacobian ``J`` with ``d(current)/dt = J q'``, so ``de/dq = -J`` for a fixed
-target.  Its QP rows ask ``J q' = v_ff + K e``: the feed-forward velocity of the
-target plus a proportional correction (the pattern of (A17), (A19), (A23)).
-With the rows solved exactly, ``e' = -K e``.
+The sign convention, the one of every task in wbc (the paper's): a task has an
+error ``e(q)`` = target - current, and a task Jacobian ``J`` with
+``d(current)/dt = J q'``, so ``de/dt = -J q'`` for a fixed target (``de/dq =
+-J`` on a Euclidean configuration; what the finite-difference tests check).
+Its QP rows ask ``J q' = v_ff + K e``: the feed-forward velocity of the target
+plus a proportional correction (the pattern of (A17), (A19), (A23)).  With
+the rows solved exactly, ``e' = -K e``.  Units are SI, ``q'`` in rad/s (m/s
+for a prismatic joint, the free-flyer's twist in m/s and rad/s); each task
+says in which frame its rows are expressed.
+
+A task type is one module (:mod:`wbc.tasks.registry`): the class, its config
+schema and its docstring with the equation.  Override :meth:`Task.compute_error`
+and :meth:`Task.compute_jacobian` (and :meth:`Task.compute_rows` when the rows
+are more than ``J q' = K e``: a feed-forward, or rows chosen per tick);
+:class:`Masked` gives a task per-row masks and weights whose masked rows are
+removed, not weighted 0, so that the directions they leave free really go to
+the lower levels.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel
+
+if TYPE_CHECKING:
+    from wbc.config.task import TaskConfig
 
 
 @dataclass
@@ -63,13 +80,40 @@ class TickContext:
 
 
 class Task(ABC):
-    """Base class of a task: ``compute_error``, ``compute_jacobian``, ``compute_rows``."""
+    """Base class of a task: ``compute_error``, ``compute_jacobian``, ``compute_rows``.
 
+    Class attributes set by :func:`wbc.tasks.registry.register_task`:
+    ``type_name`` (the YAML ``type``) and ``Config`` (its schema).
+    """
+
+    #: the registered type name (``type:`` in a stack YAML)
+    type_name: ClassVar[str] = ""
+    #: the registered config schema (a :class:`wbc.config.task.TaskConfig`)
+    Config: ClassVar[type[TaskConfig]]
     name: str = "task"
     #: per-row cost weights multiplying the task's weight, or None (all 1)
     row_weight: np.ndarray | None = None
     #: ``J^T J`` for a task whose Jacobian is constant (saves a product per tick)
     gram: np.ndarray | None = None
+    #: True when the rows read ``ctx.higher_jacobian`` (the levels above): the
+    #: stack then stacks the Jacobians of the levels above for it
+    needs_higher: bool = False
+
+    @classmethod
+    def from_config(cls, config: TaskConfig, robot: RobotModel) -> Task:
+        """Build the task from its validated config.  The default passes every key
+        of the schema but ``type``, ``name`` and ``weight`` as keyword arguments
+        of the constructor (``cls(robot, **keys)``); a task whose YAML keys differ
+        from its constructor's overrides this.  A :class:`~wbc.errors.ConfigError`
+        naming a key, or a ``ValueError``, is reported by the stack loader with
+        the file and the task's place (``levels[1].tasks[0].frame``)."""
+        return cls(robot, **config.model_dump(exclude={"type", "name", "weight"}))
+
+    def set_reference_configuration(self, q: np.ndarray) -> None:
+        """Take a joint-space reference from the configuration ``q`` (the posture
+        task's ``θ_ref`` of (A23)); tasks without one ignore it.  Called by
+        :meth:`wbc.stack.Stack.set_posture_reference`."""
+        return None
 
     @abstractmethod
     def compute_error(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
@@ -85,3 +129,62 @@ class Task(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
+
+
+class Masked:
+    """Per-row masks and weights of a task with a fixed number of rows.
+
+    ``mask`` (booleans, one per row; default all kept): a masked row is removed
+    from the task, so the direction it would fix is left to the lower levels
+    (a weight of 0 would still take it from them).  ``axis_weights`` (one per
+    row, or a scalar; > 0): cost weights of the kept rows, multiplying the
+    task's weight in its level.  ``gain`` (1/s; one per row or a scalar).
+    """
+
+    #: the number of rows before masking
+    size: ClassVar[int] = 6
+
+    def _init_rows(self, gain: float | Sequence[float], mask: Sequence[bool] | None,
+                   axis_weights: float | Sequence[float]) -> None:
+        n = self.size
+        self.gain = _per_row(gain, n, "gain")
+        if np.any(self.gain < 0) or not np.all(np.isfinite(self.gain)):
+            raise ValueError(f"gain must be finite and >= 0 (1/s), got {self.gain.tolist()}")
+        m = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if m.shape != (n,):
+            raise _field_error(f"mask needs {n} values, got {m.size}", "mask", mask)
+        if not m.any():
+            raise _field_error("an all-zero mask leaves the task no row", "mask", list(mask or []))
+        self.mask = m
+        #: the kept rows (indices into the unmasked rows), or None when all are kept
+        self.rows: np.ndarray | None = None if m.all() else np.flatnonzero(m)
+        w = _per_row(axis_weights, n, "axis_weights")
+        if not (np.all(np.isfinite(w)) and np.all(w > 0)):
+            raise _field_error("axis weights must be finite and > 0 (mask a row to drop it)",
+                               "axis_weights", w.tolist())
+        self.axis_weights = w
+        kept = w if self.rows is None else w[self.rows]
+        #: per-row cost weights of the kept rows, or None when all are 1
+        self.row_weight = None if np.all(kept == 1.0) else kept
+
+    def _select(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = self.rows
+        return (A, b) if r is None else (A[r], b[r])
+
+    def _select_vec(self, v: np.ndarray) -> np.ndarray:
+        return v if self.rows is None else v[self.rows]
+
+
+def _per_row(v: float | Sequence[float] | np.ndarray, n: int, what: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise ValueError(f"{what} needs 1 or {n} values, got {a.size}")
+    return a.copy()
+
+
+def _field_error(msg: str, field: str, value: Any) -> Exception:
+    from wbc.errors import ConfigError
+
+    return ConfigError(msg, field=field, value=value)

@@ -29,3 +29,45 @@ def beta_from_pairs(pairs: Sequence[ClosestPair], L_min: float, L_max: float) ->
     if not pairs:
         return 1.0
     return beta(min(p.distance for p in pairs), L_min, L_max)
+
+
+class Blend:
+    """β (A29) for a stack: the thresholds and distances of named tasks.
+
+    A source is any task with ``L_min`` and ``L_max`` (m) and a method
+    ``blend_distance(robot, ctx) -> float`` (m): the repulsion task (the nearest
+    robot-obstacle pair, the paper's ``L``) or the self-collision task (the
+    nearest pair of links).  With several sources β is the smallest of theirs:
+    the posture recovery yields to whichever is nearest its own thresholds.
+    """
+
+    def __init__(self, sources: Sequence[object]) -> None:
+        if not sources:
+            raise ValueError("a blend needs at least one task to read its thresholds from")
+        for t in sources:
+            if not can_blend(t):
+                raise ValueError(f"task {getattr(t, 'name', t)!r} gives no β: it has no "
+                                 "L_min, L_max and blend_distance (a repulsion or "
+                                 "self-collision task does)")
+        self.sources = list(sources)
+
+    @property
+    def names(self) -> list[str]:
+        return [getattr(t, "name", "?") for t in self.sources]
+
+    def beta(self, robot: object, ctx: object) -> float:
+        """β at the current state (``robot`` updated, ``ctx.pairs`` set)."""
+        b = 1.0
+        for t in self.sources:
+            x = beta(t.blend_distance(robot, ctx), t.L_min, t.L_max)  # type: ignore[attr-defined]
+            if x < b:
+                b = x
+        return b
+
+    def __repr__(self) -> str:
+        return f"Blend({self.names})"
+
+
+def can_blend(task: object) -> bool:
+    """True when ``task`` can give β its thresholds and distance (see :class:`Blend`)."""
+    return all(hasattr(task, a) for a in ("L_min", "L_max", "blend_distance"))

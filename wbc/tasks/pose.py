@@ -1,54 +1,109 @@
-"""EE pose tracking, the top-priority task (A17-A18).
+"""Frame pose tracking: the EE pose task of (A17-A18), on any frame.
 
-``J_e q' = x'_d + K_e e_x`` with the SE(3) log error
-``e_x = log6(oMe^-1 oMd)``: the twist, in the EE frame, that brings the EE
-onto the target ``oMd`` in unit time (NOTES section 3: a log-map error rather
-than the paper's Euler-angle difference).  The target is the DMP pose ``x_d``
-plus the admittance offset ``Δx`` of (A14) added to its translation (world
-frame, m): ``x^_d = x_d + Δx``.
+Local axes (the default; the paper's task): ``J_e q' = x'_d + K_e e_x`` with
+the SE(3) log error ``e_x = log6(oMe^-1 oMd)``: the twist, in the frame's own
+axes, that brings the frame onto the target ``oMd`` in unit time (NOTES
+section 3: a log-map error rather than the paper's Euler-angle difference).
+The target is the DMP pose ``x_d`` plus the admittance offset ``Δx`` of (A14)
+added to its translation (world frame, m): ``x^_d = x_d + Δx``.
 
-Exact derivatives: with ``M = oMe^-1 oMd`` and the EE body twist ``ν_e = J_local q'``,
-``e' = Jlog6(M) ν_d - Jlog6(M) Ad(M^-1) J_local q'``, so the task Jacobian is
-``J = Jlog6(M) Ad(M^-1) J_local`` (6 x nv) and the feed-forward is
-``Jlog6(M) ν_d``, ``ν_d`` the target's body twist (its world-aligned linear and
-angular velocity rotated into the target frame).  Computed as
-``J = Jlog6(M^-1) J_local``, by the identity ``Jr^-1(ξ) Ad(exp(-ξ)) = Jr^-1(-ξ)``
-of the SE(3) log (one product and no adjoint), with ``e = -log6(M^-1)``.
+Exact derivatives: with ``M = oMe^-1 oMd`` and the frame's body twist
+``ν_e = J_local q'``, ``e' = Jlog6(M) ν_d - Jlog6(M) Ad(M^-1) J_local q'``, so
+the task Jacobian is ``J = Jlog6(M) Ad(M^-1) J_local`` (6 x nv) and the
+feed-forward is ``Jlog6(M) ν_d``, ``ν_d`` the target's body twist (its
+world-aligned linear and angular velocity rotated into the target frame).
+Computed as ``J = Jlog6(M^-1) J_local``, by the identity
+``Jr^-1(ξ) Ad(exp(-ξ)) = Jr^-1(-ξ)`` of the SE(3) log (one product and no
+adjoint), with ``e = -log6(M^-1)``.
+
+World axes (``axes="world"``): the position and the orientation apart, both
+in world-aligned axes, ``e = [p_d - p; log3(R_d R^T)]`` (m, rad), rows from
+:mod:`wbc.tasks.frames` (exact Jacobians, feed-forward ``[v_d; Jlog3 ω_d]``).
+Use it to mask a world direction (keep the height, leave x and y free).
+
+Rows 0-2 are the linear part, 3-5 the angular part (x, y, z of the axes).
+``mask`` removes rows (the lower levels get those directions: the 3-D
+repulsion (A19) arises under a position-only EE task), ``axis_weights``
+weighs the kept ones.  In local axes a masked rotation still brings the
+positions together (the log6's linear part is 0 exactly when the origins
+meet).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Annotated, Literal
+
 import numpy as np
 import pinocchio as pin
+from pydantic import Field, field_validator
 
+from wbc.config.task import NonNegative, TaskConfig, check_mask, check_vector
 from wbc.robot.model import LOCAL, RobotModel
-from wbc.tasks.base import Task, TickContext
+from wbc.tasks.base import Masked, Task, TickContext
+from wbc.tasks.frames import Axes, orientation_terms, position_terms
+from wbc.tasks.registry import register_task
 
 
-class PoseTask(Task):
-    """6-D EE pose task.
+class PoseTaskConfig(TaskConfig):
+    """``type: pose``.  ``frame``: a frame of the robot (default its ``ee_frame``);
+    ``gain`` ``K_e`` (1/s, 1 or 6 values); ``axes``: ``local`` (the SE(3) log,
+    the paper's) or ``world``; ``mask``: 6 booleans, false drops the row;
+    ``axis_weights``: 1 or 6 cost weights (> 0) of the rows."""
+
+    type: Literal["pose"] = "pose"
+    frame: str | None = None
+    gain: NonNegative | list[NonNegative] = 5.0
+    axes: Literal["local", "world"] = "local"
+    mask: list[bool] | None = None
+    axis_weights: Annotated[float, Field(gt=0.0)] | list[Annotated[float, Field(gt=0.0)]] = 1.0
+
+    @field_validator("gain", "axis_weights")
+    @classmethod
+    def _six(cls, v: float | list[float]) -> float | list[float]:
+        return check_vector(v, (6,), "this key")
+
+    @field_validator("mask")
+    @classmethod
+    def _mask(cls, v: list[bool] | None) -> list[bool] | None:
+        return check_mask(v, 6)
+
+
+@register_task("pose", config=PoseTaskConfig)
+class PoseTask(Masked, Task):
+    """6-D frame pose task; see the module docstring.
 
     Args:
-        frame: the EE frame name.
+        frame: a frame name (a named frame of the robot or a URDF frame;
+            default the robot's ``ee_frame``).
         gain: ``K_e`` (1/s), a scalar or 6 values (linear xyz, angular xyz).
-        weight: per-row cost weights (6 values or a scalar), for soft use.
+        axis_weights: per-row cost weights (6 values or a scalar), for soft use.
+        mask: 6 booleans; a false row is removed (default: all kept).
+        axes: ``"local"`` (SE(3) log in the frame, (A17)) or ``"world"``.
     """
 
-    def __init__(self, robot: RobotModel, frame: str, gain: float | np.ndarray = 5.0,
-                 weight: float | np.ndarray = 1.0, name: str = "pose") -> None:
+    size = 6
+
+    def __init__(self, robot: RobotModel, frame: str | None = None,
+                 gain: float | Sequence[float] = 5.0,
+                 axis_weights: float | Sequence[float] = 1.0, name: str = "pose",
+                 mask: Sequence[bool] | None = None, axes: Axes = "local") -> None:
+        if axes not in ("local", "world"):
+            raise ValueError(f"axes must be 'local' or 'world', got {axes!r}")
         self.name = name
+        if frame is None:
+            if robot.config.ee_frame is None:
+                raise ValueError("no frame given and the robot names no ee_frame")
+            frame = robot.config.ee_frame
         self.frame = frame
         self.frame_id = robot.frame_id(frame)
-        self.gain = np.broadcast_to(np.asarray(gain, dtype=float), (6,)).copy()
-        rw = np.broadcast_to(np.asarray(weight, dtype=float), (6,)).copy()
-        #: per-row cost weights, or None when all are 1
-        self.row_weight = None if np.all(rw == 1.0) else rw
+        self.axes = axes
+        self._init_rows(gain, mask, axis_weights)
         #: oMd without offset (world); None holds the pose found at the first tick
         self.target: pin.SE3 | None = None
         self._desired: pin.SE3 | None = None   # cache of x^_d
         self.target_velocity = np.zeros(6)             # [v; ω] world-aligned (m/s, rad/s)
         self.offset = np.zeros(3)                      # Δx, world frame (m)
-        self._M: pin.SE3 | None = None
 
     def set_target(self, pose: pin.SE3, velocity: np.ndarray | None = None) -> None:
         """Target pose ``x_d`` (world) and its velocity ``x'_d`` ([v; ω], world-aligned;
@@ -78,21 +133,39 @@ class PoseTask(Task):
         return self._desired
 
     def _inverse_relative(self, robot: RobotModel) -> pin.SE3:
-        """``M^-1 = oMd^-1 oMe`` (the EE pose in the desired frame)."""
+        """``M^-1 = oMd^-1 oMe`` (the frame's pose in the desired frame)."""
         return self.desired_pose(robot).actInv(robot.data.oMf[self.frame_id])
 
+    def _world_terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        Md = self.desired_pose(robot)
+        v = self.target_velocity
+        ep, Jp, fp = position_terms(robot, self.frame_id, None, Md.translation, v[:3], "world")
+        eo, Jo, fo = orientation_terms(robot, self.frame_id, Md.rotation, v[3:], "world")
+        return np.concatenate([ep, eo]), np.vstack([Jp, Jo]), np.concatenate([fp, fo])
+
     def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``e_x = log6(oMe^-1 x^_d)`` (EE frame; m and rad)."""
-        return -pin.log6(self._inverse_relative(robot)).vector
+        """Local: ``e_x = log6(oMe^-1 x^_d)`` (frame axes); world:
+        ``[p_d - p; log3(R_d R^T)]``; m and rad, kept rows only."""
+        if self.axes == "world":
+            return self._select_vec(self._world_terms(robot)[0])
+        return self._select_vec(-pin.log6(self._inverse_relative(robot)).vector)
 
     def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``Jlog6(M) Ad(M^-1) J_local = Jlog6(M^-1) J_local`` (6 x nv)."""
-        J = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
-        return pin.Jlog6(self._inverse_relative(robot)) @ J
+        """Local: ``Jlog6(M) Ad(M^-1) J_local = Jlog6(M^-1) J_local``; world: see
+        :mod:`wbc.tasks.frames` (kept rows x nv)."""
+        if self.axes == "world":
+            J = self._world_terms(robot)[1]
+        else:
+            J = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
+            J = pin.Jlog6(self._inverse_relative(robot)) @ J
+        return J if self.rows is None else J[self.rows]
 
     def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e e_x``."""
+        """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e e_x`` (kept rows)."""
+        if self.axes == "world":
+            e, J, ff = self._world_terms(robot)
+            return self._select(J, ff + self.gain * e)
         Md = self.desired_pose(robot)
         Mi = Md.actInv(robot.data.oMf[self.frame_id])          # M^-1 = oMd^-1 oMe
         A = pin.Jlog6(Mi) @ pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
@@ -103,4 +176,15 @@ class PoseTask(Task):
             # ν_d: the target's body twist, world-aligned [v; ω] rotated into its frame
             Rt = Md.rotation.T
             b += pin.Jlog6(Mi.inverse()) @ np.concatenate([Rt @ v[:3], Rt @ v[3:]])
-        return A, b
+        return (A, b) if self.rows is None else (A[self.rows], b[self.rows])
+
+    @classmethod
+    def from_config(cls, config: PoseTaskConfig, robot: RobotModel) -> PoseTask:
+        if config.frame is None and robot.config.ee_frame is None:
+            from wbc.errors import ConfigError
+
+            raise ConfigError("no frame given and the robot names no ee_frame", field="frame",
+                              value=None, has_value=True)
+        return cls(robot, config.frame, gain=np.asarray(config.gain, float),
+                   axis_weights=np.asarray(config.axis_weights, float), mask=config.mask,
+                   axes=config.axes)

@@ -19,17 +19,27 @@ On a 7-DOF arm under a full 6-D EE task the null space is 1-D, so the scalar
 fallback is the rule there; the 3-D form applies when the levels above leave
 three or more directions free (e.g. a position-only EE task).
 Several pairs (one per link, or per obstacle cluster) each give their own rows.
+
+The task gives the blend β (A29) its thresholds (``L_min``, ``L_max``) and its
+distance: the nearest of all the pairs the robot sees, ``L`` of (A29)
+(:class:`wbc.tasks.blend.Blend`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
+from wbc.config.task import Positive, TaskConfig
+from wbc.errors import ConfigError
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel
 from wbc.tasks.base import Task, TickContext
+from wbc.tasks.registry import register_task
 
 #: default singular-value threshold of the rank test (m/rad)
 RANK_THRESHOLD = 1e-3
@@ -48,6 +58,28 @@ def null_space_basis(J: np.ndarray | None, nv: int, tol: float = 1e-9) -> np.nda
     return np.eye(nv) if J is None or J.shape[0] == 0 else null_space(J, tol)
 
 
+class RepulsionTaskConfig(TaskConfig):
+    """``type: repulsion`` (A19-A21): ``L_min``, ``L_max`` (m), ``v_max`` (m/s),
+    ``mode`` (``auto``: the rank test; ``3d``; ``scalar``), ``rank_threshold``
+    (m/rad), ``links`` (only pairs on these links; default every link with
+    capsules)."""
+
+    type: Literal["repulsion"] = "repulsion"
+    L_min: Annotated[float, Field(ge=0.0)] = 0.10
+    L_max: Positive = 0.30
+    v_max: Positive = 0.20
+    mode: Literal["auto", "3d", "scalar"] = "auto"
+    rank_threshold: Positive = 1e-3
+    links: list[str] | None = Field(default=None, min_length=1)
+
+    @model_validator(mode="after")
+    def _order(self) -> RepulsionTaskConfig:
+        if not self.L_min < self.L_max:
+            raise ValueError(f"L_min ({self.L_min} m) must be below L_max ({self.L_max} m)")
+        return self
+
+
+@register_task("repulsion", config=RepulsionTaskConfig)
 class RepulsionTask(Task):
     """Move robot points away from obstacles; see the module docstring.
 
@@ -68,6 +100,10 @@ class RepulsionTask(Task):
             raise ValueError(f"v_max must be > 0 m/s, got {v_max}")
         if mode not in ("auto", "3d", "scalar"):
             raise ValueError(f"mode must be 'auto', '3d' or 'scalar', got {mode!r}")
+        for k, link in enumerate(links or []):
+            if link not in robot.capsules.link_names:
+                raise ConfigError(f"no capsule on this link; links with capsules: "
+                                  f"{robot.capsules.link_names}", field=f"links[{k}]", value=link)
         self.name = name
         self.L_min, self.L_max, self.v_max = float(L_min), float(L_max), float(v_max)
         self.mode = mode
@@ -76,6 +112,15 @@ class RepulsionTask(Task):
         self.nv = robot.nv
         #: per active pair of the last tick: (pair, rank, rows used: 3 or 1)
         self.last: list[tuple[ClosestPair, int, int]] = []
+
+    @property
+    def needs_higher(self) -> bool:  # type: ignore[override]
+        """The rank test (``mode="auto"``) reads the null space of the levels above."""
+        return self.mode == "auto"
+
+    def blend_distance(self, robot: RobotModel, ctx: TickContext) -> float:
+        """``L`` of (A29): the nearest robot-obstacle pair of the tick (m; inf: none)."""
+        return min((p.distance for p in ctx.pairs), default=math.inf)
 
     def active_pairs(self, ctx: TickContext) -> list[ClosestPair]:
         return [p for p in ctx.pairs if p.distance < self.L_max

@@ -1,0 +1,72 @@
+"""The schema every task's configuration derives from (a stack YAML's
+``levels[i].tasks[j]``).
+
+A task type (:mod:`wbc.tasks.registry`) declares its own schema, a subclass of
+:class:`TaskConfig` in the task's own module, with its parameters; the keys
+every task has are here: ``type`` (the registered type name), ``name`` (how
+the stack, the blend and the application find the task: default its type
+name) and ``weight`` (a number >= 0, or the blend weights ``beta`` /
+``1 - beta`` of (A28-A29)).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator
+
+from wbc.config.base import Strict
+
+#: a task's weight in its level: a number, or a blend weight of (A28-A29)
+Weight = Annotated[float, Field(ge=0.0)] | Literal["beta", "1 - beta"]
+
+#: a gain (1/s) or a row weight: finite, >= 0
+NonNegative = Annotated[float, Field(ge=0.0)]
+#: a strictly positive number (m, m/s, s, ...)
+Positive = Annotated[float, Field(gt=0.0)]
+
+
+def norm_weight(v: object) -> object:
+    """``"1-beta"``, ``"1 - beta"`` and ``" beta"`` are the two blend weights."""
+    if isinstance(v, str):
+        s = v.replace(" ", "")
+        if s == "beta":
+            return "beta"
+        if s == "1-beta":
+            return "1 - beta"
+        raise ValueError("weight must be a number >= 0, 'beta' or '1 - beta'")
+    return v
+
+
+class TaskConfig(Strict):
+    """Keys every task has; a task type's schema adds its own (unknown keys are
+    errors).  See the module docstring."""
+
+    type: str
+    name: str | None = Field(default=None, min_length=1)
+    weight: Weight = 1.0
+
+    @field_validator("weight", mode="before")
+    @classmethod
+    def _w(cls, v: object) -> object:
+        return norm_weight(v)
+
+
+def check_vector(v: float | list[float], sizes: tuple[int, ...], what: str
+                 ) -> float | list[float]:
+    """A scalar, or a list of one of ``sizes`` values (e.g. a gain for 1 or 6 rows)."""
+    if isinstance(v, list) and len(v) not in sizes:
+        n = " or ".join(str(s) for s in (1, *sizes))
+        raise ValueError(f"{what} needs {n} values, got {len(v)}")
+    return v
+
+
+def check_mask(v: list[bool] | None, size: int) -> list[bool] | None:
+    """A mask of ``size`` booleans (or 0/1) with at least one kept row."""
+    if v is None:
+        return v
+    if len(v) != size:
+        raise ValueError(f"mask needs {size} values (true/1: keep the row), got {len(v)}")
+    if not any(v):
+        raise ValueError("an all-zero mask leaves the task no row")
+    return v
