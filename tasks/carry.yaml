@@ -12,10 +12,12 @@ levels:
   - name: ee
     tasks:
       - type: pose
+        name: pose       # how the carry, the blend and Stack.task() find it
         gain: 5.0        # K_e (1/s)
   - name: avoid_and_recover
     tasks:
       - type: repulsion
+        name: repulsion
         weight: 1 - beta
         L_min: 0.10      # m
         L_max: 0.50      # m: starts 20 cm earlier than the paper's 0.30, so that the
@@ -24,11 +26,14 @@ levels:
         v_max: 0.5       # m/s: the speed at L_min
         mode: auto
         rank_threshold: 1.0e-3   # m/rad
-        per: link
       - type: posture
+        name: posture
         weight: beta
         joints: [right_s1, right_e1, right_w1]
         gain: 1.0        # K_r (1/s)
+# beta (A29) reads the repulsion task's L_min / L_max and the nearest pair
+blend:
+  tasks: [repulsion]
 constraints:
   - type: joint_position
   - type: joint_velocity

@@ -93,6 +93,7 @@ def test_bad_stack_names_file_field_and_value(tmp_path, change, field, value, wo
 def test_beta_weight_without_a_repulsion_task(tmp_path):
     data = copy.deepcopy(AVOID)
     del data["levels"][1]["tasks"][0]
+    del data["blend"]   # the blend section names the repulsion task: see below
     path = _write(tmp_path, data)
     with pytest.raises(ConfigError, match=r"levels\[1\]\.tasks\[0\]\.weight.*repulsion"):
         load_stack(path)

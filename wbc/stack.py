@@ -1,12 +1,21 @@
 """The task stack: the paper's controller as a strict-priority QP (A16-A30).
 
-A :class:`Stack` holds priority levels of weighted tasks, the hard limits and a
-:class:`~wbc.qp.HierarchicalSolver`.  Every control tick, :meth:`Stack.solve`
-updates the kinematics at ``q``, computes β (A29) from the closest
-robot-obstacle pairs, builds each level's rows and solves them by priority;
-:meth:`Stack.step` wraps it into a safe :class:`Command` (hold position and
-say why when a tick cannot be solved).  The command for a position-controlled
-arm is ``θ_d = θ + q' dt`` (A30, with the missing ``dt``).
+A :class:`Stack` holds priority levels of weighted tasks, the hard limits, the
+blend β and a :class:`~wbc.qp.HierarchicalSolver`.  Every control tick,
+:meth:`Stack.solve` updates the kinematics at ``q``, computes β (A29) from
+the blend's tasks (the closest robot-obstacle pairs), builds each level's rows
+and solves them by priority; :meth:`Stack.step` wraps it into a safe
+:class:`Command` (hold position and say why when a tick cannot be solved).
+The command for a position-controlled robot is ``θ_d = θ ⊕ q' dt`` (A30, with
+the missing ``dt``; ``⊕`` is pinocchio's integration, ``+`` on 1-DOF joints).
+
+Tasks are found by name (:meth:`Stack.task`), never by class: a stack built
+from ``tasks/avoid.yaml`` has ``pose``, ``repulsion`` and ``posture``.  Build
+one from a YAML (:func:`load_stack`) or in Python from task objects::
+
+    stack = Stack(robot, [[pose], [(repulsion, "1 - beta"), (posture, "beta")]],
+                  limits=[JointPositionLimit(robot), JointVelocityLimit(robot)],
+                  blend=[repulsion])
 
 ``tasks/avoid.yaml`` declares the paper's stack: level 1 the EE pose (A17-A18);
 level 2 the repulsion (A19-A21) weighted ``1 - β`` and the S1/E1/W1 posture
@@ -15,25 +24,18 @@ recovery (A22-A23) weighted ``β``; joint position and velocity limits hard.
 
 from __future__ import annotations
 
+import difflib
 import logging
-import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from wbc.config.loader import load_model
-from wbc.config.stack import (
-    CollisionDamperConfig,
-    JointAccelerationConfig,
-    JointPositionConfig,
-    JointVelocityConfig,
-    PoseTaskConfig,
-    PostureTaskConfig,
-    RepulsionTaskConfig,
-    StackConfig,
-)
+from wbc.config.loader import load_model, load_yaml
+from wbc.config.stack import PluginsConfig, StackConfig
+from wbc.config.task import TaskConfig
 from wbc.errors import ConfigError, NoSolutionFound
 from wbc.limits import (
     CollisionDamper,
@@ -46,8 +48,9 @@ from wbc.limits.base import back_at_limit_speed
 from wbc.qp import Constraints, HierarchicalSolver, Level, paper_closed_form
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel, load_robot
-from wbc.tasks import PoseTask, PostureTask, RepulsionTask, Task, TickContext
-from wbc.tasks.blend import beta_from_pairs
+from wbc.tasks import Task, TickContext
+from wbc.tasks.blend import Blend, can_blend
+from wbc.tasks.registry import load_plugins, task_class
 
 log = logging.getLogger("wbc.stack")
 
@@ -62,8 +65,8 @@ class WeightedTask:
     def __init__(self, task: Task, weight: WeightSpec = 1.0) -> None:
         if isinstance(weight, str) and weight not in ("beta", "1 - beta"):
             raise ValueError(f"weight must be a number, 'beta' or '1 - beta', got {weight!r}")
-        if not isinstance(weight, str) and not weight >= 0:
-            raise ValueError(f"weight must be >= 0, got {weight!r}")
+        if not isinstance(weight, str) and not (weight >= 0 and np.isfinite(weight)):
+            raise ValueError(f"weight must be finite and >= 0, got {weight!r}")
         self.task = task
         self.weight = weight
         self._kind = weight if isinstance(weight, str) else None
@@ -75,14 +78,32 @@ class WeightedTask:
             return self._value
         return beta if k == "beta" else 1.0 - beta
 
+    def __repr__(self) -> str:
+        return f"WeightedTask({self.task!r}, {self.weight!r})"
+
+
+#: what a level may hold: a weighted task, a task (weight 1) or ``(task, weight)``
+LevelEntry = WeightedTask | Task | tuple[Task, WeightSpec]
+
+
+def _weighted(entry: LevelEntry) -> WeightedTask:
+    if isinstance(entry, WeightedTask):
+        return entry
+    if isinstance(entry, Task):
+        return WeightedTask(entry)
+    if isinstance(entry, tuple) and len(entry) == 2 and isinstance(entry[0], Task):
+        return WeightedTask(entry[0], entry[1])
+    raise TypeError(f"a level holds tasks, (task, weight) pairs or WeightedTask, got {entry!r}")
+
 
 @dataclass
 class Command:
     """The result of one tick.
 
-    ``q_dot`` joint velocities (rad/s); ``q_target = q + q_dot dt`` the position
-    command (A30); ``ok`` False when the tick fell back to holding position, with
-    ``message`` saying why; ``beta`` the blend weight used.
+    ``q_dot`` joint velocities (``nv``; rad/s); ``q_target = q ⊕ q_dot dt`` the
+    position command (A30; ``nq`` values); ``ok`` False when the tick fell back
+    to holding position, with ``message`` saying why; ``beta`` the blend weight
+    used.
     """
 
     q_dot: np.ndarray
@@ -94,40 +115,119 @@ class Command:
 
 
 class Stack:
-    """Priority levels of weighted tasks under hard limits; see the module docstring."""
+    """Priority levels of weighted tasks under hard limits; see the module docstring.
 
-    def __init__(self, robot: RobotModel, levels: Sequence[Sequence[WeightedTask]],
+    Args:
+        robot: the robot model.
+        levels: priority levels, highest first; each a sequence of tasks,
+            ``(task, weight)`` pairs or :class:`WeightedTask` (weights: a number
+            >= 0, ``"beta"`` or ``"1 - beta"``).
+        limits: hard constraints (:mod:`wbc.limits`).
+        solver: default a proxsuite :class:`~wbc.qp.HierarchicalSolver`.
+        dt: control period (s).
+        names: the levels' names.
+        blend: β's source (A29): a :class:`~wbc.tasks.blend.Blend`, a task or
+            task name, or a sequence of them; default the stack's only task
+            that can give β (a repulsion or self-collision task), if there is
+            exactly one.  Weights ``beta`` / ``1 - beta`` need one.
+    """
+
+    def __init__(self, robot: RobotModel, levels: Sequence[Sequence[LevelEntry]],
                  limits: Sequence[Limit] = (), solver: HierarchicalSolver | None = None,
-                 dt: float = 0.01, names: Sequence[str] | None = None) -> None:
+                 dt: float = 0.01, names: Sequence[str] | None = None,
+                 blend: Blend | Task | str | Sequence[Task | str] | None = None) -> None:
         if not levels or any(len(lv) == 0 for lv in levels):
             raise ValueError("a stack needs at least one level, and no level may be empty")
         if not dt > 0:
             raise ValueError(f"dt must be > 0 s, got {dt}")
         self.robot = robot
-        self.levels = [list(lv) for lv in levels]
+        self.levels = [[_weighted(e) for e in lv] for lv in levels]
         self.names = list(names) if names else [f"level{i}" for i in range(len(levels))]
         self.limits = list(limits)
+        for lim in self.limits:   # an acceleration bound stays within the position/velocity box
+            if hasattr(lim, "set_companions") and not getattr(lim, "companions", None):
+                lim.set_companions([x for x in self.limits
+                                    if isinstance(x, (JointPositionLimit, JointVelocityLimit))])
         self.solver = solver or HierarchicalSolver(robot.nv)
         self.dt = float(dt)
-        self.repulsion = next((wt.task for lv in self.levels for wt in lv
-                               if isinstance(wt.task, RepulsionTask)), None)
+        self._by_name: dict[str, list[Task]] = {}
+        for t in self.tasks:
+            self._by_name.setdefault(t.name, []).append(t)
         uses_beta = any(isinstance(wt.weight, str) for lv in self.levels for wt in lv)
-        if uses_beta and self.repulsion is None:
-            raise ValueError("weights 'beta' / '1 - beta' need a repulsion task (its L_min, L_max)")
-        self.pose = next((wt.task for lv in self.levels for wt in lv
-                          if isinstance(wt.task, PoseTask)), None)
+        self.blend: Blend | None = self._resolve_blend(blend, uses_beta)
         self.last_beta = 1.0
         self.last_pairs: list[ClosestPair] = []
         self._last_good_q: np.ndarray | None = None
         self._warnings: list[str] = []
-        self._needs_higher = any(isinstance(wt.task, RepulsionTask) and wt.task.mode == "auto"
-                                 for lv in self.levels[1:] for wt in lv)
+        #: some task below the first level reads the Jacobians of the levels above
+        self._needs_higher = any(wt.task.needs_higher for lv in self.levels[1:] for wt in lv)
         n = robot.nv
         self._inf = np.full(n, np.inf)
         self._ninf = np.full(n, -np.inf)
         self._ctx = TickContext(self.dt, rank_tol=self.solver.rank_tol)
         #: the compiled tick (``use_engine("native")``), or None: the Python one
         self._native = None
+
+    def _resolve_blend(self, blend: Blend | Task | str | Sequence[Task | str] | None,
+                       uses_beta: bool) -> Blend | None:
+        if isinstance(blend, Blend):
+            return blend
+        if blend is None:
+            cands = [t for t in self.tasks if can_blend(t)]
+            if len(cands) == 1:
+                return Blend(cands)
+            if uses_beta and not cands:
+                raise ValueError("weights 'beta' / '1 - beta' need a repulsion task "
+                                 "(its L_min, L_max) or another task that gives β")
+            if uses_beta:
+                raise ValueError(f"several tasks can give β ({[t.name for t in cands]}): "
+                                 "name the blend's (blend=...)")
+            return None
+        items = [blend] if isinstance(blend, (str, Task)) else list(blend)
+        return Blend([self.task(x) if isinstance(x, str) else x for x in items])
+
+    # ----------------------------------------------------------------- roles
+    @property
+    def tasks(self) -> list[Task]:
+        """Every task of the stack, level by level."""
+        return [wt.task for lv in self.levels for wt in lv]
+
+    def task(self, name: str) -> Task:
+        """The task named ``name``.  A ``KeyError`` names the stack's tasks (and the
+        closest names); a name two tasks share is a ``KeyError`` too."""
+        found = self._by_name.get(name, [])
+        if len(found) == 1:
+            return found[0]
+        names = list(self._by_name)
+        if found:
+            raise KeyError(f"{len(found)} tasks are named {name!r}: give them their own names")
+        close = difflib.get_close_matches(str(name), names, n=3)
+        hint = f"; close matches: {', '.join(close)}" if close else ""
+        raise KeyError(f"no task named {name!r}{hint} (the stack's tasks: {', '.join(names)})")
+
+    def find(self, name: str) -> Task | None:
+        """The task named ``name``, or None."""
+        found = self._by_name.get(name, [])
+        return found[0] if len(found) == 1 else None
+
+    @property
+    def pose(self) -> Any:
+        """Compatibility accessor (the carry loop's): the task named ``"pose"``, else
+        the first task of type ``pose``, else None.  New code asks
+        :meth:`task` by the name in its own config."""
+        t = self.find("pose")
+        if t is not None:
+            return t
+        return next((t for t in self.tasks if t.type_name == "pose"), None)
+
+    @property
+    def repulsion(self) -> Any:
+        """Compatibility accessor: the blend's first task (the one whose ``L_min``,
+        ``L_max`` set β), else the task named ``"repulsion"``, else None.  New
+        code asks :meth:`task` by name, or reads :attr:`blend`."""
+        if self.blend is not None:
+            return self.blend.sources[0]
+        return self.find("repulsion")
 
     @property
     def engine(self) -> str:
@@ -149,14 +249,13 @@ class Stack:
             raise ValueError(f"engine must be 'python' or 'native', got {engine!r}")
 
     def set_posture_reference(self, q: np.ndarray) -> None:
-        """Make ``q`` (rad, all controlled joints) the reference of every posture
-        task (A23): e.g. the grasp posture, so that recovery (β -> 1) brings the
-        arm back to where it was before the obstacle came."""
+        """Make ``q`` (the configuration, all controlled joints) the reference of
+        every task with a joint-space reference (the posture tasks, (A23)): e.g.
+        the grasp posture, so that recovery (β -> 1) brings the arm back to
+        where it was before the obstacle came."""
         q = np.asarray(q, dtype=float)
-        for lv in self.levels:
-            for wt in lv:
-                if isinstance(wt.task, PostureTask):
-                    wt.task.reference = q[wt.task.index].copy()
+        for t in self.tasks:
+            t.set_reference_configuration(q)
 
     def set_dt(self, dt: float) -> None:
         """Change the control period (s) used by the limits and the command (A30)."""
@@ -168,11 +267,14 @@ class Stack:
             self._native.set_dt(self.dt)
 
     # ------------------------------------------------------------------ pieces
-    def beta(self, pairs: Sequence[ClosestPair]) -> float:
-        """(A29) corrected, from the repulsion task's thresholds (1 without one)."""
-        if self.repulsion is None:
+    def beta(self, pairs: Sequence[ClosestPair], ctx: TickContext | None = None) -> float:
+        """(A29) corrected, from the blend's tasks (1 without a blend), at the
+        kinematics of the last ``robot.update``."""
+        if self.blend is None:
             return 1.0
-        return beta_from_pairs(pairs, self.repulsion.L_min, self.repulsion.L_max)
+        if ctx is None:
+            ctx = TickContext(self.dt, list(pairs), rank_tol=self.solver.rank_tol)
+        return self.blend.beta(self.robot, ctx)
 
     def constraints(self, ctx: TickContext) -> tuple[Constraints, list[str]]:
         """Intersect the limits' boxes, stack their rows.  Where a position box and
@@ -196,7 +298,7 @@ class Stack:
         warnings = [w for lim in self.limits for w in getattr(lim, "warnings", ())]
         lb, ub, bad = back_at_limit_speed(lb, ub)   # (~1 µs a tick)
         for i in np.flatnonzero(bad):
-            warnings.append(f"joint {self.robot.joint_names[i]} is beyond its position "
+            warnings.append(f"joint {self.robot.dof_names[i]} is beyond its position "
                             f"limit by more than v_max*dt: returning at the limit speed")
         if Cs:
             return Constraints(lb, ub, np.vstack(Cs), np.concatenate(ls), np.concatenate(us),
@@ -235,11 +337,11 @@ class Stack:
     # ------------------------------------------------------------------- solve
     def solve(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (),
               q_ref: np.ndarray | None = None) -> np.ndarray:
-        """Joint velocities ``q'`` (rad/s) at joint positions ``q`` (rad).
+        """Joint velocities ``q'`` (``nv``; rad/s) at the configuration ``q`` (``nq``).
 
         ``pairs``: closest robot-obstacle pairs (world frame).  ``q_ref``: the
-        configuration the command will be integrated from (``θ_d = q_ref + q' dt``;
-        default ``q``): the joint position limits hold on ``q_ref + q' dt``.
+        configuration the command will be integrated from (``θ_d = q_ref ⊕ q' dt``;
+        default ``q``): the joint position limits hold on ``q_ref ⊕ q' dt``.
         Raises :class:`NoSolutionFound` when a level cannot be solved,
         ``ValueError`` on a bad ``q``.
         """
@@ -251,15 +353,16 @@ class Stack:
                 self.last_beta, self.last_pairs, self._warnings = nat.beta, pairs, nat.warnings
         if type(q) is not np.ndarray:
             q = np.asarray(q, dtype=float)
-        if q.shape != (self.robot.nv,):
-            raise ValueError(f"q must have shape ({self.robot.nv},), got {q.shape}")
+        if q.shape != (self.robot.nq,):
+            raise ValueError(f"q must have shape ({self.robot.nq},), got {q.shape}")
         if not np.isfinite(q).all():
             raise ValueError(f"q has non-finite entries: {q.tolist()}")
         self.robot.update(q)
-        b = self.beta(pairs) if self.repulsion is not None else 1.0
-        self.last_beta, self.last_pairs = b, pairs
         ctx = self._ctx
-        ctx.pairs, ctx.beta, ctx.q_ref = pairs, b, q_ref
+        ctx.pairs, ctx.q_ref = pairs, q_ref
+        b = self.blend.beta(self.robot, ctx) if self.blend is not None else 1.0
+        self.last_beta, self.last_pairs = b, pairs
+        ctx.beta = b
         ctx.set_higher(None)
         cons, self._warnings = self.constraints(ctx)
         return self.solver.solve(self.level_problems(ctx), cons)
@@ -269,12 +372,12 @@ class Stack:
         """A safe tick: the QP command, or hold position (``q_dot = 0``) with the reason.
 
         The tasks' errors and Jacobians are taken at ``q`` (the measured joints);
-        the command is ``θ_d = q_ref + q' dt`` (``q_ref`` defaults to ``q``: (A30)).
+        the command is ``θ_d = q_ref ⊕ q' dt`` (``q_ref`` defaults to ``q``: (A30)).
         Integrating from the previous command instead of the measurement gives
         the EE error integral action against a compliant servo under load.
         """
         q = np.asarray(q, dtype=float)
-        valid = q.shape == (self.robot.nv,) and bool(np.all(np.isfinite(q)))
+        valid = q.shape == (self.robot.nq,) and bool(np.all(np.isfinite(q)))
         base = q if q_ref is None else np.asarray(q_ref, dtype=float)
         try:
             if q_ref is not None and (base.shape != q.shape or not np.isfinite(base).all()):
@@ -294,37 +397,101 @@ class Stack:
         self._last_good_q = q.copy()
         for lim in self.limits:
             lim.command_sent(qd)
-        return Command(qd, base + qd * self.dt, self.last_beta, warnings=list(self._warnings))
+        return Command(qd, self.robot.integrate(base, qd * self.dt), self.last_beta,
+                       warnings=list(self._warnings))
 
-    def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = ()) -> np.ndarray:
+    def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (), top: str = "pose",
+                    obstacle: str | None = "repulsion", recovery: str | None = "posture"
+                    ) -> np.ndarray:
         """The paper's (A28) on this stack's own tasks, ignoring limits (a reference).
 
-        Needs a pose task on the first level; the repulsion and posture tasks of
-        the second level give ``f_o`` and ``f_r``.
+        ``top``: the task of the first level (``J_e``, ``x'_e``); ``obstacle`` and
+        ``recovery``: the tasks giving ``f_o`` and ``f_r`` (A26-A27), by name (None:
+        that term is 0).  β is the stack's (A29).
         """
         self.robot.update(np.asarray(q, dtype=float))
         pairs = list(pairs)
-        b = self.beta(pairs)
-        ctx = TickContext(self.dt, pairs, b, rank_tol=self.solver.rank_tol)
-        top = [wt.task for wt in self.levels[0]]
-        if len(top) != 1 or not isinstance(top[0], PoseTask):
-            raise ValueError("closed form needs exactly one pose task on the first level")
-        J_e, x_e = top[0].compute_rows(self.robot, ctx)
+        ctx = TickContext(self.dt, pairs, rank_tol=self.solver.rank_tol)
+        b = self.beta(pairs, ctx)
+        ctx.beta = b
+        J_e, x_e = self.task(top).compute_rows(self.robot, ctx)
         ctx.set_higher(J_e)
         J_o = x_o = J_r = x_r = None
-        for wt in (self.levels[1] if len(self.levels) > 1 else []):
-            A, r = wt.task.compute_rows(self.robot, ctx)
-            if isinstance(wt.task, RepulsionTask):
-                J_o, x_o = A, r
-            elif isinstance(wt.task, PostureTask):
-                J_r, x_r = A, r
+        if obstacle is not None:
+            J_o, x_o = self.task(obstacle).compute_rows(self.robot, ctx)
+        if recovery is not None:
+            J_r, x_r = self.task(recovery).compute_rows(self.robot, ctx)
         return paper_closed_form(J_e, x_e, J_o, x_o, J_r, x_r, b)
 
 
 # ---------------------------------------------------------------- from config
+def _relocated(exc: ConfigError, file: str | Path | None, where: str) -> ConfigError:
+    """A task's or limit's own error, placed in the stack file (``where.field``)."""
+    fld = f"{where}.{exc.field}" if exc.field else where
+    return ConfigError(exc.reason, file=file, field=fld, value=exc.value)
+
+
+def build_task(cfg: TaskConfig, robot: RobotModel, file: str | Path | None = None,
+               where: str = "task") -> Task:
+    """A task from its validated config, through the registry: its type's
+    ``from_config``.  The task's own errors come back as :class:`ConfigError`
+    naming ``file`` and the field under ``where``."""
+    cls = task_class(cfg.type)
+    try:
+        return cls.from_config(cfg, robot)
+    except ConfigError as exc:
+        raise _relocated(exc, file, where) from None
+    except ValueError as exc:
+        raise ConfigError(str(exc), file=file, field=where) from None
+
+
+def _joint_position(c: Any, robot: RobotModel) -> Limit:
+    try:
+        return JointPositionLimit(robot, c.margin)
+    except ValueError as exc:
+        raise ConfigError(str(exc), field="margin", value=c.margin) from None
+
+
+#: constraint type -> builder ``(config, robot) -> Limit``
+LIMIT_BUILDERS: dict[str, Callable[[Any, RobotModel], Limit]] = {
+    "joint_position": _joint_position,
+    "joint_velocity": lambda c, robot: JointVelocityLimit(robot, c.scale),
+    "collision_damper": lambda c, robot: CollisionDamper(c.L_influence, c.L_security, c.xi),
+    "joint_acceleration": lambda c, robot: JointAccelerationLimit(robot, c.a_max,
+                                                                  braking=c.braking),
+}
+
+
+def _names(cfg: StackConfig, err: Callable[[str, str, object], ConfigError]) -> list[list[str]]:
+    """Every task's name: its own (unique), else its type's (``_2``, ``_3``, ...
+    when that is taken)."""
+    taken: dict[str, str] = {}
+    for i, lv in enumerate(cfg.levels):
+        for j, t in enumerate(lv.tasks):
+            if t.name is not None:
+                if t.name in taken:
+                    raise err(f"two tasks are named {t.name!r} (the other is {taken[t.name]})",
+                              f"levels[{i}].tasks[{j}].name", t.name)
+                taken[t.name] = f"levels[{i}].tasks[{j}]"
+    out = []
+    for i, lv in enumerate(cfg.levels):
+        row = []
+        for j, t in enumerate(lv.tasks):
+            name = t.name
+            if name is None:
+                name, k = t.type, 2
+                while name in taken:
+                    name, k = f"{t.type}_{k}", k + 1
+                taken[name] = f"levels[{i}].tasks[{j}]"
+            row.append(name)
+        out.append(row)
+    return out
+
+
 def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
                 source: str | Path | None = None) -> Stack:
-    """Build a :class:`Stack` from a validated config; check names against the robot."""
+    """Build a :class:`Stack` from a validated config: tasks through the registry
+    (:mod:`wbc.tasks.registry`), names checked against the robot."""
     base = Path(source).resolve().parent if source else Path.cwd()
 
     def err(msg: str, fld: str, value: object) -> ConfigError:
@@ -335,89 +502,33 @@ def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
         if not rpath.is_file():
             raise err("robot description not found", "robot", cfg.robot)
         robot = load_robot(rpath)
+    names = _names(cfg, err)
     levels: list[list[WeightedTask]] = []
-    names = []
-    has_rep = any(isinstance(t, RepulsionTaskConfig) for lv in cfg.levels for t in lv.tasks)
+    by_name: dict[str, Task] = {}
     for i, lv in enumerate(cfg.levels):
         tasks = []
-        names.append(lv.name or f"level{i}")
         for j, t in enumerate(lv.tasks):
-            where = f"levels[{i}].tasks[{j}]"
-            if isinstance(t.weight, str) and not has_rep:
-                raise err("weight 'beta' / '1 - beta' needs a repulsion task in the stack",
-                          f"{where}.weight", t.weight)
-            if isinstance(t, PoseTaskConfig):
-                frame = t.frame or robot.config.ee_frame
-                if not robot.model.existFrame(frame):
-                    raise err("frame not in the robot model", f"{where}.frame", frame)
-                task: Task = PoseTask(robot, frame, gain=np.asarray(t.gain, float),
-                                      name=t.name or "pose")
-            elif isinstance(t, RepulsionTaskConfig):
-                for k, link in enumerate(t.links or []):
-                    if link not in robot.capsules.link_names:
-                        raise err(f"no capsule on this link; links with capsules: "
-                                  f"{robot.capsules.link_names}", f"{where}.links[{k}]", link)
-                task = RepulsionTask(robot, t.L_min, t.L_max, t.v_max, t.mode, t.rank_threshold,
-                                     t.links, name=t.name or "repulsion")
-                task.per = t.per  # type: ignore[attr-defined]
-            elif isinstance(t, PostureTaskConfig):
-                joints = t.joints if t.joints is not None else robot.config.recovery_joints
-                if not joints:
-                    raise err("no joints given and the robot has no recovery_joints",
-                              f"{where}.joints", t.joints)
-                for k, jn in enumerate(joints):
-                    if jn not in robot.joint_index:
-                        raise err(f"not a controlled joint; controlled: {robot.joint_names}",
-                                  f"{where}.joints[{k}]", jn)
-                ref = None
-                if t.reference is not None:
-                    for jn in t.reference:
-                        if jn not in joints:
-                            raise err("reference for a joint the task does not drive",
-                                      f"{where}.reference.{jn}", jn)
-                    ref = [t.reference.get(jn, float(robot.q_ref[robot.joint_index[jn]]))
-                           for jn in joints]
-                task = PostureTask(robot, joints, gain=t.gain, reference=ref,
-                                   name=t.name or "posture")
-            else:  # pragma: no cover - the schema admits no other type
-                raise err("unknown task type", f"{where}.type", t.type)
+            task = build_task(t, robot, source, f"levels[{i}].tasks[{j}]")
+            task.name = names[i][j]
+            by_name[task.name] = task
             tasks.append(WeightedTask(task, t.weight))
         levels.append(tasks)
+    blend = _blend(cfg, by_name, err)
     limits: list[Limit] = []
     for i, c in enumerate(cfg.constraints):
-        if isinstance(c, JointPositionConfig):
-            try:
-                limits.append(JointPositionLimit(robot, c.margin))
-            except ValueError as exc:
-                raise err(str(exc), f"constraints[{i}].margin", c.margin) from None
-        elif isinstance(c, JointVelocityConfig):
-            limits.append(JointVelocityLimit(robot, c.scale))
-        elif isinstance(c, CollisionDamperConfig):
-            limits.append(CollisionDamper(c.L_influence, c.L_security, c.xi))
-        elif isinstance(c, JointAccelerationConfig):
-            if isinstance(c.a_max, dict):
-                for jn in c.a_max:
-                    if jn not in robot.joint_index:
-                        raise err(f"not a controlled joint; controlled: {robot.joint_names}",
-                                  f"constraints[{i}].a_max.{jn}", jn)
-                    if not (math.isfinite(c.a_max[jn]) and c.a_max[jn] > 0):
-                        raise err("a_max must be finite and greater than 0 rad/s^2",
-                                  f"constraints[{i}].a_max.{jn}", c.a_max[jn])
-                missing = [jn for jn in robot.joint_names if jn not in c.a_max]
-                if missing:
-                    raise err(f"no a_max for the controlled joints {missing}",
-                              f"constraints[{i}].a_max", c.a_max)
-            limits.append(JointAccelerationLimit(robot, c.a_max, braking=c.braking))
-    for lim in limits:   # the acceleration bound stays within the position/velocity box
-        if isinstance(lim, JointAccelerationLimit):
-            lim.set_companions([x for x in limits
-                                if isinstance(x, (JointPositionLimit, JointVelocityLimit))])
+        try:
+            limits.append(LIMIT_BUILDERS[c.type](c, robot))
+        except ConfigError as exc:
+            raise _relocated(exc, source, f"constraints[{i}]") from None
+        except ValueError as exc:
+            raise err(str(exc), f"constraints[{i}]", None) from None
     try:
         solver = HierarchicalSolver(robot.nv, cfg.solver.backend, cfg.solver.regularization,
                                     cfg.solver.min_norm, **cfg.solver.settings)
     except (ValueError, TypeError) as exc:
         raise err(str(exc), "solver.backend", cfg.solver.backend) from None
-    stack = Stack(robot, levels, limits, solver, cfg.dt, names)
+    stack = Stack(robot, levels, limits, solver, cfg.dt,
+                  [lv.name or f"level{i}" for i, lv in enumerate(cfg.levels)], blend)
     if cfg.solver.engine != "python":
         from wbc.native import NativeUnavailable
 
@@ -428,7 +539,45 @@ def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
     return stack
 
 
+def _blend(cfg: StackConfig, by_name: dict[str, Task],
+           err: Callable[[str, str, object], ConfigError]) -> Blend | None:
+    """The stack's β (A29): the ``blend`` section's tasks, else the only task that
+    can give β; weights ``beta`` / ``1 - beta`` need one."""
+    beta_at = next(((f"levels[{i}].tasks[{j}].weight", t.weight)
+                    for i, lv in enumerate(cfg.levels) for j, t in enumerate(lv.tasks)
+                    if isinstance(t.weight, str)), None)
+    if cfg.blend is not None:
+        sources = []
+        for k, n in enumerate(cfg.blend.tasks):
+            if n not in by_name:
+                close = difflib.get_close_matches(n, list(by_name), n=3)
+                hint = f"; close matches: {', '.join(close)}" if close else ""
+                raise err(f"no task of this name{hint} (the stack's tasks: "
+                          f"{', '.join(by_name)})", f"blend.tasks[{k}]", n)
+            t = by_name[n]
+            if not can_blend(t):
+                raise err(f"a {t.type_name} task gives β no thresholds: name a repulsion or "
+                          "self-collision task", f"blend.tasks[{k}]", n)
+            sources.append(t)
+        return Blend(sources)
+    cands = [t for t in by_name.values() if can_blend(t)]
+    if len(cands) == 1:
+        return Blend(cands)
+    if beta_at is not None and not cands:
+        raise err("weight 'beta' / '1 - beta' needs a repulsion task in the stack (its L_min, "
+                  "L_max give β)", *beta_at)
+    if beta_at is not None:
+        raise err(f"several tasks can give β ({', '.join(t.name for t in cands)}): name the "
+                  "blend's in a 'blend: {tasks: [...]}' section", "blend", None)
+    return None
+
+
 def load_stack(path: str | Path, robot: RobotModel | None = None) -> Stack:
-    """Load and validate a stack YAML (and its robot), then build the :class:`Stack`."""
-    cfg = load_model(StackConfig, path)
+    """Load and validate a stack YAML (its plugins, its robot), then build the
+    :class:`Stack`."""
+    data = load_yaml(path)
+    plugins = load_model(PluginsConfig, data, file=path).plugins
+    if plugins:   # before the levels are validated: they register task types
+        load_plugins(plugins, Path(path).resolve().parent, path)
+    cfg = load_model(StackConfig, data, file=path)
     return build_stack(cfg, robot, source=path)

@@ -1,94 +1,63 @@
 """Schema of a task stack YAML (``tasks/*.yaml``).
 
 A stack names a robot description, the control period, priority levels of
-weighted tasks, the hard constraints and the solver.  Weights are numbers
-(>= 0) or the blend weights ``beta`` / ``1 - beta`` of (A28-A29); the β
-thresholds are the repulsion task's ``L_min`` / ``L_max``.
+weighted tasks, the blend β, the hard constraints and the solver:
+
+- ``plugins``: Python files (relative to the stack file) or modules imported
+  before the tasks are read: they register the stack's own task types
+  (:mod:`wbc.tasks.registry`);
+- ``levels[i].tasks[j]``: ``type`` is a registered task type and the other
+  keys are that type's schema (declared in the task's own module); ``name``
+  (default the type's name) is how the blend, the application
+  (``Stack.task(name)``) and the closed form find a task; ``weight`` is a
+  number (>= 0) or the blend weights ``beta`` / ``1 - beta`` of (A28-A29);
+- ``blend.tasks``: the tasks whose thresholds (``L_min``, ``L_max``) and
+  distance β reads (A29); default the stack's only task that can give β (a
+  repulsion or self-collision task).
 """
 
 from __future__ import annotations
 
-import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import (
+    Field,
+    PlainValidator,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from wbc.config.base import Strict
+from wbc.config.task import TaskConfig
+from wbc.tasks.registry import validate_task_config
 
-Weight = Annotated[float, Field(ge=0.0)] | Literal["beta", "1 - beta"]
+#: one ``levels[i].tasks[j]`` entry: validated by its registered type's schema
+AnyTask = Annotated[TaskConfig, PlainValidator(validate_task_config)]
 
-
-def _norm_weight(v: object) -> object:
-    if isinstance(v, str):
-        s = v.replace(" ", "")
-        if s == "beta":
-            return "beta"
-        if s == "1-beta":
-            return "1 - beta"
-        raise ValueError("weight must be a number >= 0, 'beta' or '1 - beta'")
+def _unique(v: list[str], what: str) -> list[str]:
+    dup = sorted({x for x in v if v.count(x) > 1})
+    if dup:
+        raise ValueError(f"{what} listed twice: {dup}")
     return v
-
-
-class TaskBase(Strict):
-    name: str | None = None
-    weight: Weight = 1.0
-
-    @field_validator("weight", mode="before")
-    @classmethod
-    def _w(cls, v: object) -> object:
-        return _norm_weight(v)
-
-
-class PoseTaskConfig(TaskBase):
-    """(A17-A18) EE pose task; ``frame`` defaults to the robot's EE frame."""
-
-    type: Literal["pose"]
-    frame: str | None = None
-    gain: Annotated[float, Field(ge=0.0)] | list[Annotated[float, Field(ge=0.0)]] = 5.0
-
-    @field_validator("gain")
-    @classmethod
-    def _six(cls, v: float | list[float]) -> float | list[float]:
-        if isinstance(v, list) and len(v) != 6:
-            raise ValueError(f"gain needs 1 or 6 values (1/s), got {len(v)}")
-        return v
-
-
-class RepulsionTaskConfig(TaskBase):
-    """(A19-A21) repulsion from the closest robot-obstacle pairs (m, m/s, m/rad)."""
-
-    type: Literal["repulsion"]
-    L_min: Annotated[float, Field(ge=0.0)] = 0.10
-    L_max: Annotated[float, Field(gt=0.0)] = 0.30
-    v_max: Annotated[float, Field(gt=0.0)] = 0.20
-    mode: Literal["auto", "3d", "scalar"] = "auto"
-    rank_threshold: Annotated[float, Field(gt=0.0)] = 1e-3
-    links: list[str] | None = None
-    per: Literal["link", "capsule"] = "link"
-
-    @model_validator(mode="after")
-    def _order(self) -> RepulsionTaskConfig:
-        if not self.L_min < self.L_max:
-            raise ValueError(f"L_min ({self.L_min} m) must be below L_max ({self.L_max} m)")
-        return self
-
-
-class PostureTaskConfig(TaskBase):
-    """(A22-A23) posture recovery; joints default to the robot's recovery joints."""
-
-    type: Literal["posture"]
-    joints: list[str] | None = None
-    gain: Annotated[float, Field(ge=0.0)] = 1.0
-    reference: dict[str, float] | None = None
-
-
-TaskConfig = Annotated[PoseTaskConfig | RepulsionTaskConfig | PostureTaskConfig,
-                       Field(discriminator="type")]
 
 
 class LevelConfig(Strict):
     name: str | None = None
-    tasks: list[TaskConfig] = Field(min_length=1)
+    tasks: list[AnyTask] = Field(min_length=1)
+
+
+class BlendConfig(Strict):
+    """β (A29): ``tasks`` names the tasks whose ``L_min``/``L_max`` and distance it reads."""
+
+    tasks: list[str] = Field(min_length=1)
+
+    @field_validator("tasks")
+    @classmethod
+    def _once(cls, v: list[str]) -> list[str]:
+        return _unique(v, "tasks")
 
 
 class JointPositionConfig(Strict):
@@ -117,8 +86,9 @@ class CollisionDamperConfig(Strict):
 
 class JointAccelerationConfig(Strict):
     """``|q'_k - q'_{k-1}| <= a_max dt`` (:mod:`wbc.limits.joint_acceleration`):
-    ``a_max`` rad/s^2, one value or one per controlled joint (a mapping naming
-    every one); ``braking``: also keep every joint able to stop before its
+    ``a_max`` rad/s^2 (finite, > 0), one value or one per controlled joint (a
+    mapping naming every one, checked against the robot's joints where the
+    limit is built); ``braking``: also keep every joint able to stop before its
     position limit at ``a_max``."""
 
     type: Literal["joint_acceleration"]
@@ -128,19 +98,32 @@ class JointAccelerationConfig(Strict):
     @field_validator("a_max")
     @classmethod
     def _positive(cls, v: float | dict[str, float]) -> float | dict[str, float]:
-        if not isinstance(v, dict) and not (math.isfinite(v) and v > 0):
-            raise ValueError(f"a_max must be finite and greater than 0 rad/s^2, got {v}")
-        return v   # per joint: checked with the robot's joint names (wbc.stack)
+        if not isinstance(v, dict):
+            if not v > 0:
+                raise ValueError("Input should be greater than 0 (rad/s^2)")
+            return v
+        bad = [(k, x) for k, x in v.items() if not x > 0]
+        if bad:   # the error at the joint's key: a_max.<joint>
+            raise ValidationError.from_exception_data("JointAccelerationConfig", [{
+                "type": PydanticCustomError("greater_than", "Input should be greater than 0 "
+                                            "(rad/s^2)"), "loc": (k,), "input": x}
+                for k, x in bad])
+        return v
 
 
 ConstraintConfig = Annotated[JointPositionConfig | JointVelocityConfig | CollisionDamperConfig
                              | JointAccelerationConfig, Field(discriminator="type")]
 
+#: the settings the proxsuite backend reads (wbc.qp.backends.ProxsuiteBackend)
+PROXSUITE_SETTINGS = ("eps_abs", "eps_rel", "max_iter")
+
 
 class SolverConfig(Strict):
     """``backend``: ``proxsuite`` or a qpsolvers solver name (``osqp``, ``daqp``, ...).
     ``engine``: ``python`` (the reference) or ``native`` (the compiled tick of
-    :mod:`wbc.native`: the same command in one C++ call; proxsuite only)."""
+    :mod:`wbc.native`: the same command in one C++ call; proxsuite only).
+    ``settings``: the backend's (proxsuite: ``eps_abs``, ``eps_rel``,
+    ``max_iter``; a qpsolvers solver: its keyword arguments)."""
 
     backend: str = "proxsuite"
     engine: Literal["python", "native"] = "python"
@@ -148,12 +131,37 @@ class SolverConfig(Strict):
     min_norm: Literal["auto", "always", "never"] = "auto"
     settings: dict[str, float | int | bool] = Field(default_factory=dict)
 
+    @field_validator("settings")
+    @classmethod
+    def _known(cls, v: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        if info.data.get("backend", "proxsuite") == "proxsuite":
+            for k in v:
+                if k not in PROXSUITE_SETTINGS:
+                    raise ValidationError.from_exception_data("SolverConfig", [{
+                        "type": PydanticCustomError(
+                            "unknown_setting", "unknown proxsuite setting; known: {known}",
+                            {"known": ", ".join(PROXSUITE_SETTINGS)}),
+                        "loc": (k,), "input": k}])
+        return v
+
 
 class StackConfig(Strict):
-    """A task stack: see the module docstring.  ``robot`` is relative to the stack file."""
+    """A task stack: see the module docstring.  ``robot`` and ``plugins`` are
+    relative to the stack file."""
 
     robot: str
+    plugins: list[str] = Field(default_factory=list)
     dt: Annotated[float, Field(gt=0.0, le=1.0)] = 0.01
     levels: list[LevelConfig] = Field(min_length=1)
+    blend: BlendConfig | None = None
     constraints: list[ConstraintConfig] = Field(default_factory=list)
     solver: SolverConfig = Field(default_factory=SolverConfig)
+
+
+class PluginsConfig(Strict):
+    """The ``plugins`` key alone, read (and imported) before the rest of a stack
+    file is validated: the plugins register the task types the levels use."""
+
+    model_config = Strict.model_config | {"extra": "ignore"}
+
+    plugins: list[str] = Field(default_factory=list)

@@ -47,6 +47,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from wbc.errors import ConfigError
 from wbc.limits.base import Limit, back_at_limit_speed
 from wbc.robot.model import RobotModel
 from wbc.tasks.base import TickContext
@@ -74,8 +75,9 @@ class JointAccelerationLimit(Limit):
     Args:
         robot: the robot model (its controlled joints).
         a_max: rad/s^2, one value for all joints, a sequence (one per
-            controlled joint) or a mapping ``{joint name: value}`` naming every
-            controlled joint.
+            velocity entry) or a mapping ``{joint name: value}`` naming every
+            controlled joint (a floating base's velocities are not limited:
+            leave it out).
         companions: the stack's other box limits (joint position, velocity)
             the bound must stay compatible with; default: the robot
             description's position and velocity limits.
@@ -87,25 +89,42 @@ class JointAccelerationLimit(Limit):
     def __init__(self, robot: RobotModel, a_max: float | Sequence[float] | Mapping[str, float],
                  companions: Sequence[Limit] = (), braking: bool = True) -> None:
         n = robot.nv
+        fb = robot.floating_joint
+        actuated = [j for j in robot.joint_names if j != fb]
         if isinstance(a_max, Mapping):
-            missing = [j for j in robot.joint_names if j not in a_max]
-            extra = [j for j in a_max if j not in robot.joint_names]
-            if extra:
-                raise ValueError(f"a_max for joints the robot does not control: {extra}")
+            for j in a_max:
+                if j == fb:
+                    raise ConfigError("a floating base has no limits: its velocities are free "
+                                      "variables", field=f"a_max.{j}", value=j)
+                if j not in robot.joint_names:
+                    raise ConfigError(f"not a controlled joint; controlled: {actuated}",
+                                      field=f"a_max.{j}", value=j)
+            missing = [j for j in actuated if j not in a_max]
             if missing:
-                raise ValueError(f"a_max misses the controlled joints {missing}")
-            a = np.array([float(a_max[j]) for j in robot.joint_names])
+                raise ConfigError(f"a_max misses the controlled joints {missing}",
+                                  field="a_max", value=dict(a_max))
+            a = np.full(n, np.inf)
+            for j in actuated:
+                info = robot.joints[j]
+                a[info.idx_v:info.idx_v + info.nv] = float(a_max[j])
         else:
             a = np.broadcast_to(np.asarray(a_max, dtype=float), (n,)).copy() \
                 if np.ndim(a_max) == 0 else np.asarray(a_max, dtype=float)
             if a.shape != (n,):
                 raise ValueError(f"a_max needs 1 or {n} values (rad/s^2), got {a.shape[0]}")
-        if not (np.all(np.isfinite(a)) and np.all(a > 0)):
-            raise ValueError(f"a_max must be finite and > 0 rad/s^2, got {a.tolist()}")
+            if fb is not None:
+                info = robot.joints[fb]
+                a[info.idx_v:info.idx_v + info.nv] = np.inf
+        limited = np.isfinite(a) if fb is not None else np.ones(n, dtype=bool)
+        if not (np.all(a[limited] > 0) and np.all(np.isfinite(a[limited]))):
+            raise ConfigError("a_max must be finite and > 0 rad/s^2", field="a_max",
+                              value=a.tolist())
         self.a_max = a
+        #: the velocity entries without a bound (a floating base), or None
+        self._free = None if np.all(np.isfinite(a)) else ~np.isfinite(a)
         self.companions = list(companions)
         self.braking = bool(braking)
-        self.joint_names = list(robot.joint_names)
+        self.joint_names = list(robot.dof_names)   # one per velocity entry
         self._q_min = robot.limits.q_min.copy()
         self._q_max = robot.limits.q_max.copy()
         self._v_max = robot.limits.v_max.copy()
@@ -144,7 +163,7 @@ class JointAccelerationLimit(Limit):
                 lb = box[0] if lb is None else np.maximum(lb, box[0])
                 ub = box[1] if ub is None else np.minimum(ub, box[1])
         if lb is None:   # no companions: the robot description's limits
-            q = robot.q if ctx.q_ref is None else ctx.q_ref
+            q = robot.dof_positions(robot.q if ctx.q_ref is None else ctx.q_ref)
             lb = np.maximum((self._q_min - q) / ctx.dt, -self._v_max)
             ub = np.minimum((self._q_max - q) / ctx.dt, self._v_max)
         lb, ub, _ = back_at_limit_speed(lb, ub)   # the stack's rule (Stack.constraints)
@@ -155,11 +174,17 @@ class JointAccelerationLimit(Limit):
         a = self.a_max
         lo, hi = self._others(robot, ctx)
         if self.braking:
-            q = robot.q if ctx.q_ref is None else ctx.q_ref
+            q = robot.dof_positions(robot.q if ctx.q_ref is None else ctx.q_ref)
             room_hi = np.maximum(self._q_max - q, 0.0)
             room_lo = np.maximum(q - self._q_min, 0.0)
+            free = self._free
+            if free is not None:   # a floating base: no bound (and no inf * 0)
+                a = np.where(free, 1.0, a)
             b_hi = a * (np.sqrt(dt * dt + 2.0 * room_hi / a) - dt)
             b_lo = -a * (np.sqrt(dt * dt + 2.0 * room_lo / a) - dt)
+            if free is not None:
+                b_hi[free], b_lo[free] = np.inf, -np.inf
+                a = self.a_max
             lo, hi, _ = _narrow(lo, hi, b_lo, b_hi)
         step = a * dt
         lo, hi, empty = _narrow(lo, hi, self.previous - step, self.previous + step)

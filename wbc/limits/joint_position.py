@@ -1,4 +1,9 @@
-"""Joint position limits on the next configuration: ``q_min <= q + q' dt <= q_max``."""
+"""Joint position limits on the next configuration: ``q_min <= q + q' dt <= q_max``.
+
+On the bounded 1-DOF joints (revolute, prismatic) only: a continuous joint
+and a floating base have no range, their bounds are infinite (the robot's
+``limits`` and :meth:`~wbc.robot.model.RobotModel.dof_positions`).
+"""
 
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ class JointPositionLimit(Limit):
     ``q`` is the configuration the command is integrated from: the measured
     joints, or the tick context's ``q_ref`` when the caller integrates from its
     previous command.  ``margin`` (rad) shrinks the range on both sides.
+    Entries without a range (continuous joints, a floating base) are unbounded.
     """
 
     name = "joint_position"
@@ -31,6 +37,6 @@ class JointPositionLimit(Limit):
         if ctx.dt != self._dt:
             self._dt = ctx.dt
             self._lo, self._hi = self.q_min / ctx.dt, self.q_max / ctx.dt
-        q = robot.q if ctx.q_ref is None else ctx.q_ref
+        q = robot.dof_positions(robot.q if ctx.q_ref is None else ctx.q_ref)
         qd = q / ctx.dt
         return self._lo - qd, self._hi - qd

@@ -78,6 +78,33 @@ def unavailable_reason() -> str:
 _WEIGHT_KIND = {"beta": 1, "1 - beta": 2}
 
 
+def _add_pose(ne: NativeEngine, eng, t, kind: int, value: float, links: list[str]) -> str:
+    if t.axes != "local" or t.rows is not None:
+        return "a pose task compiles with local axes and no mask only"
+    i = eng.add_pose(int(t.frame_id), np.asarray(t.gain, float), t.row_weight, kind, value)
+    eng.watch_pose(i, t)
+    ne._poses.append((i, t))
+    return ""
+
+
+def _add_posture(ne: NativeEngine, eng, t, kind: int, value: float, links: list[str]) -> str:
+    ref = np.ascontiguousarray(t.reference, dtype=float)
+    i = eng.add_posture([int(j) for j in t.index], np.asarray(t.gain, float), ref, kind, value)
+    eng.watch_posture(i, t)
+    ne._postures.append((i, t))
+    return ""
+
+
+def _add_repulsion(ne: NativeEngine, eng, t, kind: int, value: float, links: list[str]) -> str:
+    ok = [] if t.links is None else [int(n in t.links) for n in links]
+    eng.add_repulsion(t.L_min, t.L_max, t.v_max, t.mode, t.rank_threshold, ok, kind, value)
+    return ""
+
+
+#: registered task type -> hook adding it to the compiled engine ("" or why not)
+_TASK_HOOKS = {"pose": _add_pose, "posture": _add_posture, "repulsion": _add_repulsion}
+
+
 class NativeEngine:
     """The compiled tick of one :class:`~wbc.stack.Stack` (see the module docstring).
 
@@ -89,7 +116,8 @@ class NativeEngine:
         if _ext is None:
             raise NativeUnavailable(unavailable_reason())
         from wbc.limits import JointPositionLimit, JointVelocityLimit
-        from wbc.tasks import PoseTask, PostureTask, RepulsionTask
+        from wbc.tasks import PoseTask, PostureTask
+        from wbc.tasks.registry import type_of
 
         robot = stack.robot
         solver = stack.solver
@@ -113,29 +141,31 @@ class NativeEngine:
                          np.asarray(caps.radius, float))
         self._poses: list[tuple[int, PoseTask]] = []
         self._postures: list[tuple[int, PostureTask]] = []
+        # the task dispatch: through the registry, by the task's registered type
+        # (an unregistered subclass is not its parent's type); the engine's beta
+        # comes from its first repulsion task, so the stack's blend must be that
+        if robot.nq != robot.nv or len(robot.joint_names) != robot.nv:
+            raise NativeUnavailable("the native engine takes robots whose joints are all "
+                                    "1-DOF with nq = nv (no continuous joint, no floating base)")
+        reps = [t for t in stack.tasks if type_of(t) == "repulsion"]
+        blend = stack.blend
+        if (blend is None and reps) or (blend is not None and (
+                not reps or blend.sources != [reps[0]])):
+            raise NativeUnavailable("the native engine reads beta from the stack's first "
+                                    "repulsion task only; this stack's blend is "
+                                    f"{blend.names if blend is not None else None}")
         for lv in stack.levels:
             eng.new_level()
             for wt in lv:
                 t = wt.task
                 kind = _WEIGHT_KIND.get(wt.weight, 0) if isinstance(wt.weight, str) else 0
                 value = 0.0 if kind else float(wt.weight)
-                if isinstance(t, PoseTask):
-                    i = eng.add_pose(int(t.frame_id), np.asarray(t.gain, float), t.row_weight,
-                                     kind, value)
-                    eng.watch_pose(i, t)
-                    self._poses.append((i, t))
-                elif isinstance(t, PostureTask):
-                    ref = np.ascontiguousarray(t.reference, dtype=float)
-                    i = eng.add_posture([int(j) for j in t.index], np.asarray(t.gain, float),
-                                        ref, kind, value)
-                    eng.watch_posture(i, t)
-                    self._postures.append((i, t))
-                elif isinstance(t, RepulsionTask):
-                    ok = [] if t.links is None else [int(n in t.links) for n in links]
-                    eng.add_repulsion(t.L_min, t.L_max, t.v_max, t.mode, t.rank_threshold, ok,
-                                      kind, value)
-                else:
-                    raise NativeUnavailable(f"the native engine has no task {type(t).__name__}")
+                add = _TASK_HOOKS.get(type_of(t) or "")
+                why = add(self, eng, t, kind, value, links) if add is not None else \
+                    f"type {t.type_name or type(t).__name__!r} is not compiled"
+                if why:
+                    raise NativeUnavailable(f"the native engine cannot run task {t.name!r}: "
+                                            f"{why}; use the python engine")
         order = []
         q_min = q_max = v_max = None
         for lim in stack.limits:
