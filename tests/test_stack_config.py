@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import copy
+import math
+import tempfile
+from pathlib import Path
 
 import pytest
 import yaml
@@ -113,3 +116,45 @@ def test_not_yaml(tmp_path):
     p.write_text("levels: [\n")
     with pytest.raises(ConfigError, match="not valid YAML at line"):
         load_stack(p)
+
+
+# issue 16: non-finite values, booleans for numbers, duplicates, unknown settings
+BAD_VALUES = [
+    (["levels", 0, "tasks", 0, "gain"], math.inf, "levels[0].tasks[0].gain", "finite"),
+    (["levels", 1, "tasks", 0, "weight"], math.inf, "levels[1].tasks[0].weight", "finite"),
+    (["levels", 1, "tasks", 0, "L_max"], math.inf, "levels[1].tasks[0].L_max", "finite"),
+    (["levels", 1, "tasks", 0, "v_max"], -math.inf, "levels[1].tasks[0].v_max", "finite"),
+    (["levels", 1, "tasks", 1, "reference"], {"right_s1": math.nan},
+     "levels[1].tasks[1].reference.right_s1", "finite"),
+    (["dt"], True, "dt", "boolean"),
+    (["levels", 1, "tasks", 1, "joints"], ["right_s1", "right_e1", "right_s1"],
+     "levels[1].tasks[1].joints", "listed twice"),
+    (["solver", "settings"], {"eps_abss": 1e-9}, "solver.settings.eps_abss", "unknown"),
+    (["blend", "tasks"], ["repulsoin"], "blend.tasks[0]", "close matches: repulsion"),
+    (["blend", "tasks"], ["posture"], "blend.tasks[0]", "gives β no thresholds"),
+    (["levels", 0, "tasks", 0, "mask"], [0, 0, 0, 0, 0, 0], "levels[0].tasks[0].mask",
+     "all-zero mask"),
+    (["levels", 0, "tasks", 0, "name"], "posture", "levels[1].tasks[1].name", "two tasks"),
+]
+
+
+@pytest.mark.parametrize("path, value, field, words", BAD_VALUES)
+def test_bad_values_name_file_field_and_value(tmp_path, path, value, field, words):
+    data = _case(path, value)(copy.deepcopy(AVOID))
+    p = _write(tmp_path, data)
+    with pytest.raises(ConfigError) as exc:
+        load_stack(p)
+    err, msg = exc.value, str(exc.value)
+    assert err.file == str(p) and str(p) in msg
+    assert err.field == field, (err.field, msg)
+    assert words in msg, msg
+
+
+def test_per_is_gone():
+    """``per:`` (the pairs per link or capsule) was never read by the stack: the
+    caller computes the pairs (``closest_pairs(per=...)``, the perception's
+    ``distance.per``); it is an unknown key now."""
+    data = copy.deepcopy(AVOID)
+    data["levels"][1]["tasks"][0]["per"] = "link"
+    with pytest.raises(ConfigError, match="unknown key"):
+        load_stack(_write(Path(tempfile.mkdtemp()), data))

@@ -80,3 +80,29 @@ def test_thousands_of_points_vectorised(baxter):
     pairs = baxter.capsules.closest_pairs(P, max_distance=0.3)
     assert all(p.distance < 0.3 for p in pairs)
     assert baxter.capsules.closest_pairs(np.zeros((0, 3))) == []
+
+
+def test_segment_segment_closest_points_match_a_dense_search():
+    """The clamped closed form against a 401 x 401 grid over both segments,
+    including parallel, crossing and point segments."""
+    from wbc.robot.capsules import segment_segment_closest
+
+    rng = np.random.default_rng(9)
+    P0, P1 = rng.normal(0, 1, (40, 3)), rng.normal(0, 1, (40, 3))
+    Q0, Q1 = rng.normal(0, 1, (40, 3)), rng.normal(0, 1, (40, 3))
+    Q1[:5] = Q0[:5] + (P1[:5] - P0[:5]) * 0.7          # parallel
+    P1[5:8] = P0[5:8]                                   # a point
+    Q1[8:10] = Q0[8:10]
+    p, q = segment_segment_closest(P0, P1, Q0, Q1)
+    s = np.linspace(0, 1, 401)
+    for k in range(40):
+        a = P0[k] + s[:, None] * (P1[k] - P0[k])
+        b = Q0[k] + s[:, None] * (Q1[k] - Q0[k])
+        best = np.min(np.linalg.norm(a[:, None] - b[None], axis=2))
+        d = np.linalg.norm(p[k] - q[k])
+        assert d <= best + 1e-12 and d > best - 5e-3, (k, d, best)
+        # the points lie on their segments
+        for x, A, B in ((p[k], P0[k], P1[k]), (q[k], Q0[k], Q1[k])):
+            t = np.dot(x - A, B - A) / max(np.dot(B - A, B - A), 1e-18)
+            assert -1e-12 <= t <= 1 + 1e-12
+            np.testing.assert_allclose(x, A + np.clip(t, 0, 1) * (B - A), atol=1e-9)

@@ -1,11 +1,14 @@
-"""Pose task (A17-A18): Jacobian vs finite differences, zero error, convergence, (A31-A32)."""
+"""Pose task (A17-A18): Jacobian vs finite differences, zero error, convergence,
+(A31-A32); world axes; masked axes left to the lower levels."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from tests.conftest import fd_jacobian, random_q
+from wbc import ConfigError
 from wbc.tasks import PoseTask
 
 
@@ -115,3 +118,78 @@ def test_a_six_vector_gain_is_linear_then_angular(baxter):
     e1 = task.compute_error(baxter)
     np.testing.assert_allclose((e1 - e0) / dt, -K * e0, atol=2e-3)
     assert np.abs(e1[3:] - e0[3:]).max() < 1e-6
+
+
+def test_world_axes_jacobian_and_feed_forward(baxter):
+    """World axes: ``e = [p_d - p; log3(R_d R^T)]``, ``de/dq = -J`` exactly, and the
+    feed-forward keeps ``e`` constant for a moving target."""
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        q = random_q(baxter, rng)
+        baxter.update(q)
+        task = _task(baxter, q)
+        task.axes = "world"
+        J = task.compute_jacobian(baxter)
+        J_fd = -fd_jacobian(baxter, q, lambda t=task: t.compute_error(baxter))
+        np.testing.assert_allclose(J, J_fd, atol=3e-6)
+    task.gain[:] = 0.0
+    v = np.array([0.1, -0.05, 0.02, 0.3, -0.2, 0.1])
+    task.set_target(task.target, v)
+    baxter.update(q)
+    A, b = task.compute_rows(baxter)
+    e0 = task.compute_error(baxter)
+    qd = np.linalg.lstsq(A, b, rcond=None)[0]
+    dt = 1e-6
+    moved = pin.SE3(pin.exp3(v[3:] * dt) @ task.target.rotation,
+                    task.target.translation + v[:3] * dt)
+    task.set_target(moved, v)
+    baxter.update(q + qd * dt)
+    np.testing.assert_allclose(task.compute_error(baxter), e0, atol=1e-9)
+
+
+@pytest.mark.parametrize("axes", ["local", "world"])
+def test_a_masked_axis_is_left_to_the_lower_levels(baxter, axes):
+    """Position on top (rotation masked), an orientation task below: the rotation
+    converges too.  Weighting the rotation rows 1e-6 instead would still fix it."""
+    from wbc import OrientationTask, Stack
+
+    q = baxter.neutral()
+    baxter.update(q)
+    top = PoseTask(baxter, mask=[1, 1, 1, 0, 0, 0], axes=axes)
+    top.set_target(baxter.ee_pose())
+    R_d = pin.exp3(np.array([0.3, -0.2, 0.25])) @ baxter.ee_pose().rotation
+    below = OrientationTask(baxter, target=R_d, axes=axes)
+    assert top.compute_rows(baxter)[0].shape == (3, 7)
+    q = _run(Stack(baxter, [[top], [below]]), q, 400)
+    np.testing.assert_allclose(baxter.ee_pose().rotation, R_d, atol=1e-4)
+    np.testing.assert_allclose(baxter.ee_pose().translation, top.target.translation, atol=1e-6)
+    # the same with the rotation weighted (not removed): level 1 keeps it
+    q = baxter.neutral()
+    weighted = PoseTask(baxter, axis_weights=[1, 1, 1, 1e-6, 1e-6, 1e-6], axes=axes)
+    weighted.set_target(top.target)
+    below.set_target(R_d)
+    _run(Stack(baxter, [[weighted], [below]]), q, 100)
+    assert np.linalg.norm(pin.log3(baxter.ee_pose().rotation.T @ R_d)) > 0.1
+
+
+def test_world_pose_converges_on_its_own(baxter):
+    from wbc import Stack
+
+    q = baxter.neutral()
+    task = _task(baxter, q, offset=(0.04, 0.03, -0.05), rot=0.2)
+    task.axes = "world"
+    e0 = np.abs(task.compute_error(baxter)).max()
+    _run(Stack(baxter, [[task]]), q, 500)   # e = e0 (1 - K dt)^k, K = 2/s
+    assert np.abs(task.compute_error(baxter)).max() < 1.05 * e0 * 0.98 ** 500
+
+
+def test_a_frame_that_does_not_exist_names_the_close_ones(baxter):
+    with pytest.raises(ConfigError) as exc:
+        PoseTask(baxter, "right_gripper_bas")
+    assert "right_gripper_base" in str(exc.value) and exc.value.field == "frame"
+
+
+def _run(stack, q, n):
+    from tests.tasks.common import run
+
+    return run(stack, q, n)

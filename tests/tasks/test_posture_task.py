@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tests.conftest import fd_jacobian, near_elbow, random_q
 from wbc.tasks import PostureTask
@@ -47,3 +48,63 @@ def test_recovery_joints_return_once_the_obstacle_is_gone(avoid_stack):
     assert max(dev[:300]) > 0.05          # the obstacle moved the posture
     assert dev[-1] < 1e-3                 # and it came back
     assert max(ee_err) < 2e-3             # the hand kept its place
+
+
+def test_any_joint_continuous_and_floating(tmp_path):
+    """The error is ``θ_ref ⊖ θ``: the short way round a continuous joint, a
+    twist for a free-flyer; the Jacobian its exact derivative."""
+    import math
+
+    from tests.robot.models import fd_jacobian, toy_yaml
+    from tests.tasks.common import load
+    from wbc import load_robot
+
+    toy = load_robot(toy_yaml(tmp_path))
+    task = PostureTask(toy, ["j2", "j3"], gain=2.0)
+    assert task.index.tolist() == [1, 2] and task.q_index.tolist() == [1, 2, 3]
+    q = toy.neutral()
+    j2 = toy.joints["j2"]
+    q[j2.idx_q:j2.idx_q + 2] = [math.cos(-3.0), math.sin(-3.0)]
+    task.reference[:2] = [math.cos(3.0), math.sin(3.0)]
+    toy.update(q)
+    # from -3 rad to 3 rad: 0.283 rad back through pi, not 6 rad forward through 0
+    assert task.compute_error(toy)[0] == pytest.approx(6.0 - 2 * math.pi, abs=1e-12)
+    J_fd = -fd_jacobian(toy, q, lambda: task.compute_error(toy))
+    np.testing.assert_allclose(task.compute_jacobian(toy), J_fd, atol=1e-6)
+    talos = load("talos.yaml")
+    task = PostureTask(talos, ["root_joint", "torso_1_joint"], gain=1.0)
+    q = talos.random_configuration(np.random.default_rng(1))
+    talos.update(q)
+    assert task.compute_rows(talos)[0].shape == (7, 38)
+    J_fd = -fd_jacobian(talos, q, lambda: task.compute_error(talos))
+    np.testing.assert_allclose(task.compute_jacobian(talos), J_fd, atol=1e-6)
+
+
+def test_converges_the_short_way_round_a_continuous_joint(tmp_path):
+    import math
+
+    from tests.robot.models import toy_yaml
+    from wbc import JointPositionLimit, JointVelocityLimit, Stack, load_robot
+
+    toy = load_robot(toy_yaml(tmp_path))
+    task = PostureTask(toy, ["j1", "j2"], gain=3.0)
+    task.reference[:] = [1.9, math.cos(-3.0), math.sin(-3.0)]   # j1 near its 2.0 limit
+    stack = Stack(toy, [[task]], [JointPositionLimit(toy), JointVelocityLimit(toy)])
+    q = toy.neutral()   # j2 at 2.5 rad: the way to -3 is forward, through pi
+    angles = []
+    for _ in range(500):
+        cmd = stack.step(q)
+        assert cmd.ok
+        q = cmd.q_target
+        angles.append(math.atan2(q[2], q[1]))
+        assert q[0] <= 2.0 and abs(np.hypot(q[1], q[2]) - 1.0) < 1e-12
+    assert angles[-1] == pytest.approx(-3.0, abs=1e-5) and q[0] == pytest.approx(1.9, abs=1e-5)
+    assert max(angles) > 3.1      # it went through pi, not back through 0
+    assert min(a for a in angles if a > 0) >= 2.5 - 1e-9
+
+
+def test_duplicate_joints_are_an_error(baxter):
+    from wbc import ConfigError
+
+    with pytest.raises(ConfigError, match="listed twice"):
+        PostureTask(baxter, ["right_s1", "right_s1"])

@@ -189,17 +189,22 @@ def segment_segment_closest(P0: np.ndarray, P1: np.ndarray, Q0: np.ndarray, Q1: 
     c = np.einsum("ij,ij->i", d1, r)
     b = np.einsum("ij,ij->i", d1, d2)
     tiny = 1e-18
+    p_pt, q_pt = a <= tiny, e <= tiny
+    sa = np.where(p_pt, 1.0, a)
+    se = np.where(q_pt, 1.0, e)
     denom = a * e - b * b
-    safe_a = np.where(a > tiny, a, 1.0)
-    safe_e = np.where(e > tiny, e, 1.0)
-    # s on P's segment for the infinite lines (0 when parallel or P is a point)
-    s = np.where((a > tiny) & (denom > tiny * np.maximum(a * e, tiny)),
+    general = ~p_pt & ~q_pt
+    # both segments: s for the infinite lines (0 when parallel), then t for that s
+    s = np.where(general & (denom > tiny * np.maximum(a * e, tiny)),
                  np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
-    t = np.where(e > tiny, (b * s + f) / safe_e, 0.0)
+    t = (b * s + f) / se
     # t outside [0, 1]: clamp it and recompute s for the clamped t
-    t_lo, t_hi = t < 0.0, t > 1.0
+    s = np.where(general & (t < 0.0), np.clip(-c / sa, 0.0, 1.0), s)
+    s = np.where(general & (t > 1.0), np.clip((b - c) / sa, 0.0, 1.0), s)
     t = np.clip(t, 0.0, 1.0)
-    s = np.where(t_lo, np.clip(-c / safe_a, 0.0, 1.0), s)
-    s = np.where(t_hi, np.clip((b - c) / safe_a, 0.0, 1.0), s)
-    s = np.where(a > tiny, s, 0.0)
+    # a point segment: the other's closest point to it
+    s = np.where(q_pt & ~p_pt, np.clip(-c / sa, 0.0, 1.0), s)
+    t = np.where(q_pt, 0.0, t)
+    t = np.where(p_pt & ~q_pt, np.clip(f / se, 0.0, 1.0), t)
+    s = np.where(p_pt, 0.0, s)
     return P0 + s[:, None] * d1, Q0 + t[:, None] * d2

@@ -123,8 +123,10 @@ class Task(ABC):
     def compute_jacobian(self, robot: RobotModel, ctx: TickContext) -> np.ndarray:
         """Task Jacobian ``J`` (m, nv): ``d(current)/dt = J q'``."""
 
-    def compute_rows(self, robot: RobotModel, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
-        """QP rows ``(J, b)`` of the desired relation ``J q' = b``."""
+    def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """QP rows ``(J, b)`` of the desired relation ``J q' = b``: by default
+        ``J q' = e`` (override for a gain or a feed-forward)."""
         return self.compute_jacobian(robot, ctx), self.compute_error(robot, ctx)
 
     def __repr__(self) -> str:
