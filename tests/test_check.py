@@ -9,7 +9,10 @@ from wbc.config.check import check_file
 from wbc.errors import ConfigError
 
 SHIPPED = [("tasks/avoid.yaml", "stack"), ("tasks/basic.yaml", "stack"),
-           ("robots/baxter.yaml", "robot"), ("scenarios/default.yaml", "scenario"),
+           ("tasks/carry.yaml", "stack"), ("tasks/both_arms.yaml", "stack"),
+           ("tasks/humanoid.yaml", "stack"), ("robots/baxter.yaml", "robot"),
+           ("robots/baxter_both_arms.yaml", "robot"), ("robots/talos.yaml", "robot"),
+           ("scenarios/default.yaml", "scenario"),
            ("tasks/perception.yaml", "perception")]
 
 

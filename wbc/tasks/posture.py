@@ -15,7 +15,7 @@ gives its angle).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -29,20 +29,21 @@ from wbc.tasks.registry import register_task
 
 
 class PostureTaskConfig(TaskConfig):
-    """``type: posture``.  ``joints`` (default the robot's ``recovery_joints``),
-    ``gain`` ``K_r`` (1/s, one value or one per joint), ``reference``
+    """``type: posture``.  ``joints`` (default the robot's ``recovery_joints``;
+    ``all``: every controlled joint but a floating base), ``gain`` ``K_r``
+    (1/s, one value or one per joint), ``reference``
     (joint -> value: rad or m, a continuous joint's angle, or a joint's nq
     values; default the robot's reference posture)."""
 
     type: Literal["posture"] = "posture"
-    joints: list[str] | None = Field(default=None, min_length=1)
+    joints: Annotated[list[str], Field(min_length=1)] | Literal["all"] | None = None
     gain: NonNegative | list[NonNegative] = 1.0
     reference: dict[str, float | list[float]] | None = None
 
     @field_validator("joints")
     @classmethod
-    def _unique(cls, v: list[str] | None) -> list[str] | None:
-        if v is not None:
+    def _unique(cls, v: list[str] | str | None) -> list[str] | str | None:
+        if isinstance(v, list):
             dup = sorted({j for j in v if v.count(j) > 1})
             if dup:
                 raise ValueError(f"joints listed twice: {dup}")
@@ -135,6 +136,8 @@ class PostureTask(Task):
     @classmethod
     def from_config(cls, config: PostureTaskConfig, robot: RobotModel) -> PostureTask:
         joints = config.joints if config.joints is not None else robot.config.recovery_joints
+        if joints == "all":
+            joints = [j for j in robot.joint_names if j != robot.floating_joint]
         task = cls(robot, joints, gain=config.gain)
         if config.reference is not None:
             task.reference = _reference_values(robot, task, config.reference)
