@@ -112,3 +112,20 @@ def test_import_wbc_gives_the_public_api():
         assert name in wbc.__all__ and getattr(wbc, name) is not None
     with pytest.raises(AttributeError):
         wbc.NoSuchThing  # noqa: B018
+
+
+def test_the_readme_shows_both_ways_and_they_agree(monkeypatch):
+    """The README's "Using it from Python" snippets run, and the Python stack's
+    command equals the YAML stack's."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Using it from Python"):text.index("## Dependencies")]
+    yaml_way, python_way = re.findall(r"```python\n(.*?)```", section, re.S)[:2]
+    monkeypatch.chdir(ROOT)
+    ns: dict = {}
+    exec(yaml_way, ns)
+    first = ns["cmd"]
+    exec(python_way, ns)
+    assert first.ok and ns["cmd"].ok
+    np.testing.assert_array_equal(first.q_dot, ns["cmd"].q_dot)
