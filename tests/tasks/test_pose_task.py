@@ -35,10 +35,13 @@ def test_jacobian_matches_finite_differences(baxter):
         np.testing.assert_allclose(A, J, atol=1e-12)
 
 
-def test_feed_forward_cancels_a_moving_target(baxter):
-    """With ``J q' = Jlog ν_d`` and zero gain, a target moving at ``x'_d`` keeps e constant."""
+@pytest.mark.parametrize("axes", ["local", "world"])
+def test_feed_forward_cancels_a_moving_target(baxter, axes):
+    """With ``J q' = Jlog ν_d`` and zero gain, a target moving at ``x'_d`` keeps e constant
+    (in world axes with ``[v_d; Jlog3(E^T) ω_d]``)."""
     q = baxter.neutral()
     task = _task(baxter, q)
+    task.axes = axes
     task.gain[:] = 0.0
     v = np.array([0.1, -0.05, 0.02, 0.3, -0.2, 0.1])
     task.set_target(task.target, v)
@@ -120,9 +123,8 @@ def test_a_six_vector_gain_is_linear_then_angular(baxter):
     assert np.abs(e1[3:] - e0[3:]).max() < 1e-6
 
 
-def test_world_axes_jacobian_and_feed_forward(baxter):
-    """World axes: ``e = [p_d - p; log3(R_d R^T)]``, ``de/dq = -J`` exactly, and the
-    feed-forward keeps ``e`` constant for a moving target."""
+def test_world_axes_jacobian(baxter):
+    """World axes: ``e = [p_d - p; log3(R_d R^T)]``, ``de/dq = -J`` exactly."""
     rng = np.random.default_rng(2)
     for _ in range(3):
         q = random_q(baxter, rng)
@@ -132,19 +134,6 @@ def test_world_axes_jacobian_and_feed_forward(baxter):
         J = task.compute_jacobian(baxter)
         J_fd = -fd_jacobian(baxter, q, lambda t=task: t.compute_error(baxter))
         np.testing.assert_allclose(J, J_fd, atol=3e-6)
-    task.gain[:] = 0.0
-    v = np.array([0.1, -0.05, 0.02, 0.3, -0.2, 0.1])
-    task.set_target(task.target, v)
-    baxter.update(q)
-    A, b = task.compute_rows(baxter)
-    e0 = task.compute_error(baxter)
-    qd = np.linalg.lstsq(A, b, rcond=None)[0]
-    dt = 1e-6
-    moved = pin.SE3(pin.exp3(v[3:] * dt) @ task.target.rotation,
-                    task.target.translation + v[:3] * dt)
-    task.set_target(moved, v)
-    baxter.update(q + qd * dt)
-    np.testing.assert_allclose(task.compute_error(baxter), e0, atol=1e-9)
 
 
 @pytest.mark.parametrize("axes", ["local", "world"])

@@ -24,6 +24,7 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator, model_validator
 
 from wbc.config.base import Strict
+from wbc.config.task import unique_names
 
 #: a joint's value: one number (1-DOF joints), or its nq configuration values
 JointValue = float | list[float]
@@ -88,11 +89,4 @@ class RobotConfig(Strict):
                 raise ValueError(f"velocity limit of '{k}' must be > 0 rad/s, got {x}")
         return v
 
-    @field_validator("controlled_joints", "recovery_joints")
-    @classmethod
-    def _unique(cls, v: list[str] | str) -> list[str] | str:
-        if isinstance(v, list):
-            dup = sorted({j for j in v if v.count(j) > 1})
-            if dup:
-                raise ValueError(f"joints listed twice: {dup}")
-        return v
+    _unique = field_validator("controlled_joints", "recovery_joints")(unique_names)

@@ -31,18 +31,11 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from wbc.config.base import Strict
-from wbc.config.task import TaskConfig
+from wbc.config.task import TaskConfig, unique_names
 from wbc.tasks.registry import validate_task_config
 
 #: one ``levels[i].tasks[j]`` entry: validated by its registered type's schema
 AnyTask = Annotated[TaskConfig, PlainValidator(validate_task_config)]
-
-def _unique(v: list[str], what: str) -> list[str]:
-    dup = sorted({x for x in v if v.count(x) > 1})
-    if dup:
-        raise ValueError(f"{what} listed twice: {dup}")
-    return v
-
 
 class LevelConfig(Strict):
     name: str | None = None
@@ -57,7 +50,7 @@ class BlendConfig(Strict):
     @field_validator("tasks")
     @classmethod
     def _once(cls, v: list[str]) -> list[str]:
-        return _unique(v, "tasks")
+        return unique_names(v, "tasks")
 
 
 class JointPositionConfig(Strict):

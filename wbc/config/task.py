@@ -11,7 +11,7 @@ name) and ``weight`` (a number >= 0, or the blend weights ``beta`` /
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field, field_validator
 
@@ -50,6 +50,38 @@ class TaskConfig(Strict):
     @classmethod
     def _w(cls, v: object) -> object:
         return norm_weight(v)
+
+
+class MaskedTaskConfig(TaskConfig):
+    """A task with a fixed number of rows (``size``): ``gain`` (1/s, one value or
+    one per row), ``mask`` (one boolean per row, false drops it; not all false)
+    and ``axis_weights`` (one value or one per row, > 0).  A task type's schema
+    derives from it and sets ``size``."""
+
+    size: ClassVar[int] = 6
+
+    gain: NonNegative | list[NonNegative] = 5.0
+    mask: list[bool] | None = None
+    axis_weights: Positive | list[Positive] = 1.0
+
+    @field_validator("gain", "axis_weights")
+    @classmethod
+    def _per_row(cls, v: float | list[float]) -> float | list[float]:
+        return check_vector(v, (cls.size,), "this key")
+
+    @field_validator("mask")
+    @classmethod
+    def _mask(cls, v: list[bool] | None) -> list[bool] | None:
+        return check_mask(v, cls.size)
+
+
+def unique_names(v: list[str] | str | None, what: str = "joints") -> list[str] | str | None:
+    """``v`` when no name is listed twice (a string or None passes)."""
+    if isinstance(v, list):
+        dup = sorted({j for j in v if v.count(j) > 1})
+        if dup:
+            raise ValueError(f"{what} listed twice: {dup}")
+    return v
 
 
 def check_vector(v: float | list[float], sizes: tuple[int, ...], what: str

@@ -134,7 +134,8 @@ class Task(ABC):
 
 
 class Masked:
-    """Per-row masks and weights of a task with a fixed number of rows.
+    """Per-row masks and weights of a task with a fixed number of rows, and its
+    error, Jacobian and rows from one method ``_terms(robot) -> (e, J, ff)``.
 
     ``mask`` (booleans, one per row; default all kept): a masked row is removed
     from the task, so the direction it would fix is left to the lower levels
@@ -145,6 +146,19 @@ class Masked:
 
     #: the number of rows before masking
     size: ClassVar[int] = 6
+
+    def _init_frame(self, robot: RobotModel, frame: str | None, axes: str) -> None:
+        """``self.frame`` (default the robot's ``ee_frame``), its ``frame_id`` and
+        ``axes`` (``"local"`` or ``"world"``)."""
+        if axes not in ("local", "world"):
+            raise ValueError(f"axes must be 'local' or 'world', got {axes!r}")
+        if frame is None:
+            if robot.config.ee_frame is None:
+                raise ValueError("no frame given and the robot names no ee_frame")
+            frame = robot.config.ee_frame
+        self.frame = frame
+        self.frame_id = robot.frame_id(frame)
+        self.axes = axes
 
     def _init_rows(self, gain: float | Sequence[float], mask: Sequence[bool] | None,
                    axis_weights: float | Sequence[float]) -> None:
@@ -169,6 +183,26 @@ class Masked:
         #: per-row cost weights of the kept rows, or None when all are 1
         self.row_weight = None if np.all(kept == 1.0) else kept
 
+    def _terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(e, J, ff)`` of every row before masking: the error, the Jacobian and
+        the target's feed-forward (``de/dt = ff - J q'``)."""
+        raise NotImplementedError
+
+    def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
+        """The error ``e`` of the kept rows."""
+        return self._select_vec(self._terms(robot)[0])
+
+    def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
+        """The Jacobian of the kept rows (rows x nv)."""
+        J = self._terms(robot)[1]
+        return J if self.rows is None else J[self.rows]
+
+    def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """``J q' = ff + K e`` on the kept rows."""
+        e, J, ff = self._terms(robot)
+        return self._select(J, ff + self.gain * e)
+
     def _select(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r = self.rows
         return (A, b) if r is None else (A[r], b[r])
@@ -190,3 +224,26 @@ def _field_error(msg: str, field: str, value: Any) -> Exception:
     from wbc.errors import ConfigError
 
     return ConfigError(msg, field=field, value=value)
+
+
+def joint_infos(robot: RobotModel, names: Sequence[str]) -> list[Any]:
+    """The :class:`~wbc.robot.model.JointInfo` of each named joint; a name listed
+    twice or not controlled is a :class:`ConfigError` on ``joints``."""
+    from wbc.errors import ConfigError
+
+    names = list(names)
+    dup = sorted({j for j in names if names.count(j) > 1})
+    if dup:
+        raise ConfigError(f"joints listed twice: {dup}", field="joints", value=names)
+    for k, jn in enumerate(names):
+        if jn not in robot.joints:
+            raise ConfigError(f"not a controlled joint; controlled: {robot.joint_names}",
+                              field=f"joints[{k}]", value=jn)
+    return [robot.joints[j] for j in names]
+
+
+def selection(index: np.ndarray, nv: int) -> np.ndarray:
+    """The rows of the identity (nv x nv) at ``index``: ``S q'`` picks those velocities."""
+    S = np.zeros((len(index), nv))
+    S[np.arange(len(index)), index] = 1.0
+    return S

@@ -11,37 +11,25 @@ robot model's untouched.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Annotated, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Field, field_validator
 
-from wbc.config.task import NonNegative, TaskConfig, check_mask, check_vector
+from wbc.config.task import MaskedTaskConfig
 from wbc.robot.model import RobotModel
-from wbc.tasks.base import Masked, Task, TickContext
+from wbc.tasks.base import Masked, Task
 from wbc.tasks.registry import register_task
 
 
-class ComTaskConfig(TaskConfig):
+class ComTaskConfig(MaskedTaskConfig):
     """``type: com``.  ``target`` (world, m; default: the CoM at the first tick),
     ``gain`` (1/s, 1 or 3), ``mask`` (3 booleans), ``axis_weights`` (1 or 3)."""
 
+    size: ClassVar[int] = 3
+
     type: Literal["com"] = "com"
     target: tuple[float, float, float] | None = None
-    gain: NonNegative | list[NonNegative] = 5.0
-    mask: list[bool] | None = None
-    axis_weights: Annotated[float, Field(gt=0.0)] | list[Annotated[float, Field(gt=0.0)]] = 1.0
-
-    @field_validator("gain", "axis_weights")
-    @classmethod
-    def _three(cls, v: float | list[float]) -> float | list[float]:
-        return check_vector(v, (3,), "this key")
-
-    @field_validator("mask")
-    @classmethod
-    def _mask(cls, v: list[bool] | None) -> list[bool] | None:
-        return check_mask(v, 3)
 
 
 @register_task("com", config=ComTaskConfig)
@@ -66,6 +54,7 @@ class ComTask(Masked, Task):
         self.target: np.ndarray | None = None if target is None else np.asarray(target, float)
         self._q: np.ndarray | None = None
         self._J = np.zeros((3, robot.nv))
+        self._zero = np.zeros(3)
 
     def set_target(self, com: Sequence[float]) -> None:
         """Target CoM (world, m)."""
@@ -82,19 +71,9 @@ class ComTask(Masked, Task):
         self._update(robot)
         return self._data.com[0].copy()
 
-    def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``c_d - c`` (world, m), kept rows."""
+    def _terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``e = c_d - c`` (world, m), ``J = J_c``, no feed-forward."""
         c = self.current(robot)
         if self.target is None:
             self.target = c.copy()
-        return self._select_vec(self.target - c)
-
-    def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``J_c`` (kept rows x nv)."""
-        self._update(robot)
-        return self._J if self.rows is None else self._J[self.rows]
-
-    def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        e = self.compute_error(robot, ctx)
-        return self.compute_jacobian(robot, ctx), self._select_vec(self.gain) * e
+        return self.target - c, self._J, self._zero

@@ -15,10 +15,9 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from wbc.config.task import TaskConfig
-from wbc.errors import ConfigError
+from wbc.config.task import TaskConfig, unique_names
 from wbc.robot.model import RobotModel
-from wbc.tasks.base import Task, TickContext
+from wbc.tasks.base import Task, TickContext, joint_infos, selection
 from wbc.tasks.registry import register_task
 
 
@@ -28,14 +27,7 @@ class DampingTaskConfig(TaskConfig):
     type: Literal["damping"] = "damping"
     joints: list[str] | None = Field(default=None, min_length=1)
 
-    @field_validator("joints")
-    @classmethod
-    def _unique(cls, v: list[str] | None) -> list[str] | None:
-        if v is not None:
-            dup = sorted({j for j in v if v.count(j) > 1})
-            if dup:
-                raise ValueError(f"joints listed twice: {dup}")
-        return v
+    _unique = field_validator("joints")(unique_names)
 
 
 @register_task("damping", config=DampingTaskConfig)
@@ -46,15 +38,10 @@ class DampingTask(Task):
                  name: str = "damping") -> None:
         self.name = name
         names = list(joints) if joints is not None else list(robot.joint_names)
-        for k, jn in enumerate(names):
-            if jn not in robot.joints:
-                raise ConfigError(f"not a controlled joint; controlled: {robot.joint_names}",
-                                  field=f"joints[{k}]", value=jn)
         self.joints = names
-        info = [robot.joints[j] for j in names]
+        info = joint_infos(robot, names)
         self.index = np.array([i.idx_v + k for i in info for k in range(i.nv)], dtype=int)
-        self._S = np.zeros((len(self.index), robot.nv))
-        self._S[np.arange(len(self.index)), self.index] = 1.0
+        self._S = selection(self.index, robot.nv)
         self._zero = np.zeros(len(self.index))
         self.gram = self._S.T @ self._S
 

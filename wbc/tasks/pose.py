@@ -32,20 +32,19 @@ meet).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Annotated, Literal
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Field, field_validator
 
-from wbc.config.task import NonNegative, TaskConfig, check_mask, check_vector
+from wbc.config.task import MaskedTaskConfig
 from wbc.robot.model import LOCAL, RobotModel
 from wbc.tasks.base import Masked, Task, TickContext
 from wbc.tasks.frames import Axes, orientation_terms, position_terms
 from wbc.tasks.registry import register_task
 
 
-class PoseTaskConfig(TaskConfig):
+class PoseTaskConfig(MaskedTaskConfig):
     """``type: pose``.  ``frame``: a frame of the robot (default its ``ee_frame``);
     ``gain`` ``K_e`` (1/s, 1 or 6 values); ``axes``: ``local`` (the SE(3) log,
     the paper's) or ``world``; ``mask``: 6 booleans, false drops the row;
@@ -53,20 +52,7 @@ class PoseTaskConfig(TaskConfig):
 
     type: Literal["pose"] = "pose"
     frame: str | None = None
-    gain: NonNegative | list[NonNegative] = 5.0
     axes: Literal["local", "world"] = "local"
-    mask: list[bool] | None = None
-    axis_weights: Annotated[float, Field(gt=0.0)] | list[Annotated[float, Field(gt=0.0)]] = 1.0
-
-    @field_validator("gain", "axis_weights")
-    @classmethod
-    def _six(cls, v: float | list[float]) -> float | list[float]:
-        return check_vector(v, (6,), "this key")
-
-    @field_validator("mask")
-    @classmethod
-    def _mask(cls, v: list[bool] | None) -> list[bool] | None:
-        return check_mask(v, 6)
 
 
 @register_task("pose", config=PoseTaskConfig)
@@ -80,6 +66,7 @@ class PoseTask(Masked, Task):
         axis_weights: per-row cost weights (6 values or a scalar), for soft use.
         mask: 6 booleans; a false row is removed (default: all kept).
         axes: ``"local"`` (SE(3) log in the frame, (A17)) or ``"world"``.
+        weight: the old name of ``axis_weights`` (kept for existing callers).
     """
 
     size = 6
@@ -87,18 +74,11 @@ class PoseTask(Masked, Task):
     def __init__(self, robot: RobotModel, frame: str | None = None,
                  gain: float | Sequence[float] = 5.0,
                  axis_weights: float | Sequence[float] = 1.0, name: str = "pose",
-                 mask: Sequence[bool] | None = None, axes: Axes = "local") -> None:
-        if axes not in ("local", "world"):
-            raise ValueError(f"axes must be 'local' or 'world', got {axes!r}")
+                 mask: Sequence[bool] | None = None, axes: Axes = "local",
+                 weight: float | Sequence[float] | None = None) -> None:
         self.name = name
-        if frame is None:
-            if robot.config.ee_frame is None:
-                raise ValueError("no frame given and the robot names no ee_frame")
-            frame = robot.config.ee_frame
-        self.frame = frame
-        self.frame_id = robot.frame_id(frame)
-        self.axes = axes
-        self._init_rows(gain, mask, axis_weights)
+        self._init_frame(robot, frame, axes)
+        self._init_rows(gain, mask, axis_weights if weight is None else weight)
         #: oMd without offset (world); None holds the pose found at the first tick
         self.target: pin.SE3 | None = None
         self._desired: pin.SE3 | None = None   # cache of x^_d
@@ -136,7 +116,8 @@ class PoseTask(Masked, Task):
         """``M^-1 = oMd^-1 oMe`` (the frame's pose in the desired frame)."""
         return self.desired_pose(robot).actInv(robot.data.oMf[self.frame_id])
 
-    def _world_terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World axes: ``[p_d - p; log3(R_d R^T)]``, its Jacobian and feed-forward."""
         Md = self.desired_pose(robot)
         v = self.target_velocity
         ep, Jp, fp = position_terms(robot, self.frame_id, None, Md.translation, v[:3], "world")
@@ -147,25 +128,23 @@ class PoseTask(Masked, Task):
         """Local: ``e_x = log6(oMe^-1 x^_d)`` (frame axes); world:
         ``[p_d - p; log3(R_d R^T)]``; m and rad, kept rows only."""
         if self.axes == "world":
-            return self._select_vec(self._world_terms(robot)[0])
+            return super().compute_error(robot, ctx)
         return self._select_vec(-pin.log6(self._inverse_relative(robot)).vector)
 
     def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
         """Local: ``Jlog6(M) Ad(M^-1) J_local = Jlog6(M^-1) J_local``; world: see
         :mod:`wbc.tasks.frames` (kept rows x nv)."""
         if self.axes == "world":
-            J = self._world_terms(robot)[1]
-        else:
-            J = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
-            J = pin.Jlog6(self._inverse_relative(robot)) @ J
+            return super().compute_jacobian(robot, ctx)
+        J = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
+        J = pin.Jlog6(self._inverse_relative(robot)) @ J
         return J if self.rows is None else J[self.rows]
 
     def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
         """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e e_x`` (kept rows)."""
         if self.axes == "world":
-            e, J, ff = self._world_terms(robot)
-            return self._select(J, ff + self.gain * e)
+            return super().compute_rows(robot, ctx)
         Md = self.desired_pose(robot)
         Mi = Md.actInv(robot.data.oMf[self.frame_id])          # M^-1 = oMd^-1 oMe
         A = pin.Jlog6(Mi) @ pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)

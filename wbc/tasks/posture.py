@@ -21,10 +21,10 @@ import numpy as np
 import pinocchio as pin
 from pydantic import Field, field_validator
 
-from wbc.config.task import NonNegative, TaskConfig
+from wbc.config.task import NonNegative, TaskConfig, unique_names
 from wbc.errors import ConfigError
 from wbc.robot.model import RobotModel
-from wbc.tasks.base import Task, TickContext
+from wbc.tasks.base import Task, TickContext, joint_infos, selection
 from wbc.tasks.registry import register_task
 
 
@@ -40,14 +40,7 @@ class PostureTaskConfig(TaskConfig):
     gain: NonNegative | list[NonNegative] = 1.0
     reference: dict[str, float | list[float]] | None = None
 
-    @field_validator("joints")
-    @classmethod
-    def _unique(cls, v: list[str] | str | None) -> list[str] | str | None:
-        if isinstance(v, list):
-            dup = sorted({j for j in v if v.count(j) > 1})
-            if dup:
-                raise ValueError(f"joints listed twice: {dup}")
-        return v
+    _unique = field_validator("joints")(unique_names)
 
 
 @register_task("posture", config=PostureTaskConfig)
@@ -69,15 +62,8 @@ class PostureTask(Task):
         if not names:
             raise ConfigError("no joints given and the robot has no recovery_joints",
                               field="joints", value=joints, has_value=True)
-        dup = sorted({j for j in names if names.count(j) > 1})
-        if dup:
-            raise ConfigError(f"joints listed twice: {dup}", field="joints", value=names)
-        for k, jn in enumerate(names):
-            if jn not in robot.joints:
-                raise ConfigError(f"not a controlled joint; controlled: {robot.joint_names}",
-                                  field=f"joints[{k}]", value=jn)
         self.joints = names
-        info = [robot.joints[j] for j in names]
+        info = joint_infos(robot, names)
         #: velocity indices of the joints' degrees of freedom
         self.index = np.array([i.idx_v + k for i in info for k in range(i.nv)], dtype=int)
         #: configuration indices of the joints
@@ -95,8 +81,7 @@ class PostureTask(Task):
                              f"{self.reference.size}")
         self._plain = all(i.nq == 1 and i.nv == 1 for i in info)
         self._model = robot.model
-        self._S = np.zeros((len(self.index), robot.nv))
-        self._S[np.arange(len(self.index)), self.index] = 1.0
+        self._S = selection(self.index, robot.nv)
         #: ``J_r^T J_r``: the Jacobian is constant, so is its Gram matrix (1-DOF joints)
         self.gram = self._S.T @ self._S if self._plain else None
 

@@ -14,20 +14,19 @@ to the other tasks.  Rows 0-2 linear, 3-5 angular; ``mask`` and
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Annotated, Literal
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Field, field_validator
 
-from wbc.config.task import NonNegative, TaskConfig, check_mask, check_vector
+from wbc.config.task import MaskedTaskConfig
 from wbc.errors import ConfigError
 from wbc.robot.model import LOCAL, RobotModel
-from wbc.tasks.base import Masked, Task, TickContext
+from wbc.tasks.base import Masked, Task
 from wbc.tasks.registry import register_task
 
 
-class RelativePoseTaskConfig(TaskConfig):
+class RelativePoseTaskConfig(MaskedTaskConfig):
     """``type: relative_pose``.  ``frame`` and ``root`` (two different frames);
     ``target_xyz`` (m) / ``target_rpy`` (rad): ``frame``'s target pose in
     ``root`` (default: their relative pose at the first tick); ``gain`` (1/s,
@@ -38,19 +37,6 @@ class RelativePoseTaskConfig(TaskConfig):
     root: str
     target_xyz: tuple[float, float, float] | None = None
     target_rpy: tuple[float, float, float] | None = None
-    gain: NonNegative | list[NonNegative] = 5.0
-    mask: list[bool] | None = None
-    axis_weights: Annotated[float, Field(gt=0.0)] | list[Annotated[float, Field(gt=0.0)]] = 1.0
-
-    @field_validator("gain", "axis_weights")
-    @classmethod
-    def _six(cls, v: float | list[float]) -> float | list[float]:
-        return check_vector(v, (6,), "this key")
-
-    @field_validator("mask")
-    @classmethod
-    def _mask(cls, v: list[bool] | None) -> list[bool] | None:
-        return check_mask(v, 6)
 
 
 @register_task("relative_pose", config=RelativePoseTaskConfig)
@@ -78,6 +64,7 @@ class RelativePoseTask(Masked, Task):
             raise ConfigError("a frame's pose relative to itself is constant: name two "
                               "different frames", field="root", value=root)
         self._init_rows(gain, mask, axis_weights)
+        self._zero = np.zeros(6)
         #: ``frame``'s target pose in ``root``, or None: held at the first tick's
         self.target: pin.SE3 | None = None if target is None else pin.SE3(target)
 
@@ -95,23 +82,14 @@ class RelativePoseTask(Masked, Task):
             self.target = pin.SE3(T)
         return T, self.target.actInv(T)          # T, Mi = T_d^-1 T
 
-    def compute_error(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``log6(T^-1 T_d)`` (frame axes; m, rad), kept rows."""
-        return self._select_vec(-pin.log6(self._parts(robot)[1]).vector)
-
-    def compute_jacobian(self, robot: RobotModel, ctx: TickContext | None = None) -> np.ndarray:
-        """``Jlog6(T_d^-1 T) (J_f - Ad(T^-1) J_r)`` (kept rows x nv)."""
+    def _terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``e = log6(T^-1 T_d)`` (frame axes; m, rad), ``J = Jlog6(T_d^-1 T) (J_f -
+        Ad(T^-1) J_r)``, no feed-forward."""
         T, Mi = self._parts(robot)
         Jf = pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
         Jr = pin.getFrameJacobian(robot.model, robot.data, self.root_id, LOCAL)
         J = pin.Jlog6(Mi) @ (Jf - T.inverse().toActionMatrix() @ Jr)
-        return J if self.rows is None else J[self.rows]
-
-    def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        """``J q' = K e`` (kept rows)."""
-        J = self.compute_jacobian(robot, ctx)
-        return J, self._select_vec(self.gain) * self.compute_error(robot, ctx)
+        return -pin.log6(Mi).vector, J, self._zero
 
     @classmethod
     def from_config(cls, config: RelativePoseTaskConfig, robot: RobotModel) -> RelativePoseTask:
