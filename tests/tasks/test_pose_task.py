@@ -182,3 +182,16 @@ def _run(stack, q, n):
     from tests.tasks.common import run
 
     return run(stack, q, n)
+
+
+def test_converges_under_a_higher_level(baxter):
+    """Level 0 holds the wrist roll (w2); the pose task below still gets its six
+    rows from the six joints left."""
+    from wbc import PostureTask, Stack
+
+    q = baxter.neutral()
+    task = _task(baxter, q, offset=(0.03, -0.02, 0.04), rot=0.15)
+    hold = PostureTask(baxter, ["right_w2"], gain=2.0)
+    q1 = _run(Stack(baxter, [[hold], [task]]), q, 600)
+    np.testing.assert_allclose(task.compute_error(baxter), 0.0, atol=1e-5)
+    assert q1[hold.index][0] == q[hold.index][0]

@@ -94,3 +94,20 @@ def test_bad_links(arms):
     assert exc.value.field == "pairs[0][1]" and exc.value.value == "right_wristt"
     with pytest.raises(ConfigError, match="itself"):
         SelfCollisionTask(arms, pairs=[("left_wrist", "left_wrist")])
+
+
+def test_converges_under_a_higher_level(arms):
+    """Level 0 holds the right arm still; the self-collision below (the left arm's
+    links against the right gripper: 3 rows for the left arm's 7 joints) moves the
+    left arm alone until the pairs are out of reach."""
+    from wbc import PostureTask
+
+    q = _hands_close(arms, 0.12)
+    right = PostureTask(arms, [j for j in arms.joint_names if j.startswith("right")], gain=1.0)
+    right.set_reference_configuration(q)
+    task = SelfCollisionTask(arms, groups=(LEFT, ["right_gripper_base_link"]), L_min=0.05,
+                             L_max=0.15)
+    assert min(task.distances(arms).values()) < 0.1
+    q1 = run(Stack(arms, [[right], [task], [DampingTask(arms)]]), q, 300)   # rate 2/s
+    assert 0.15 - 1e-3 <= min(task.distances(arms).values()) <= 0.15
+    np.testing.assert_allclose(q1[right.index], q[right.index], atol=1e-12)
