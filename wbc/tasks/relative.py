@@ -29,8 +29,9 @@ from wbc.tasks.registry import register_task
 class RelativePoseTaskConfig(MaskedTaskConfig):
     """``type: relative_pose``.  ``frame`` and ``root`` (two different frames);
     ``target_xyz`` (m) / ``target_rpy`` (rad): ``frame``'s target pose in
-    ``root`` (default: their relative pose at the first tick); ``gain`` (1/s,
-    1 or 6), ``mask`` (6 booleans), ``axis_weights`` (1 or 6, > 0)."""
+    ``root`` (neither given: their relative pose at the first tick; one given:
+    the other is 0); ``gain`` (1/s, 1 or 6), ``mask`` (6 booleans),
+    ``axis_weights`` (1 or 6, > 0)."""
 
     type: Literal["relative_pose"] = "relative_pose"
     frame: str
