@@ -150,6 +150,25 @@ def test_bad_settings_are_clear_errors(carry_setup):
             "pairs": lambda self, t, q: ()})())
 
 
+def test_the_pose_task_is_found_by_its_name_not_its_type(carry_setup):
+    """pose_task names the task the DMP drives, among several pose tasks."""
+    from wbc.errors import ConfigError
+    from wbc.stack import Stack
+    from wbc.tasks import PoseTask
+
+    world, stack, stage = carry_setup()
+    start = stack.robot.ee_pose().translation.copy()
+    hand = PoseTask(stack.robot, gain=5.0, name="hand")
+    decoy = PoseTask(stack.robot, frame="right_lower_forearm", gain=0.0, name="pose")
+    two = Stack(stack.robot, [[hand], *stack.levels[1:], [decoy]], stack.limits, dt=stack.dt,
+                blend="repulsion")
+    _controller(world, two, stage, pose_task="hand").run(0.1)
+    assert np.linalg.norm(hand.target.translation - start) < 0.02       # the DMP's target
+    assert np.linalg.norm(decoy.target.translation - start) > 0.1       # its own (the forearm)
+    with pytest.raises(ConfigError, match="field 'pose_task'.*'repulsion'"):
+        _controller(world, two, stage, pose_task="repulsion")   # found, but not a pose
+
+
 def test_padded_obstacles_shrink_every_distance():
     from wbc.robot.capsules import ClosestPair
     from wbc.transport.sources import PaddedObstacles

@@ -127,14 +127,8 @@ class Observer:
         return None
 
 
-def _named_task(stack: Stack, name: str) -> Any | None:
-    """The stack's task called ``name``, or None.  (``Stack.task(name)`` will
-    take its place; until then the levels are searched by name.)"""
-    return next((wt.task for lv in stack.levels for wt in lv if wt.task.name == name), None)
-
-
 def _task_names(stack: Stack) -> list[str]:
-    return [wt.task.name for lv in stack.levels for wt in lv]
+    return [t.name for t in stack.tasks]
 
 
 class CarryController:
@@ -174,12 +168,12 @@ class CarryController:
         cfg = self.config = load_carry_config(config)
         if stage.force is None:
             raise ValueError("the carry controller needs a Carry stage (with a force DMP)")
-        pose = stack.pose            # (Stack.task(cfg.pose_task) once the stack has it)
-        if pose is None or pose.name != cfg.pose_task:
+        pose = stack.find(cfg.pose_task)
+        if pose is None or not callable(getattr(pose, "set_offset", None)):
             raise ConfigError(f"the stack has no pose task of that name to track the DMP with "
                               f"(its tasks: {', '.join(_task_names(stack))})",
                               field="pose_task", value=cfg.pose_task)
-        posture = _named_task(stack, cfg.posture_task)
+        posture = stack.find(cfg.posture_task)
         if posture is None and cfg.posture_reference != "model":
             raise ConfigError(f"the stack has no task of that name for posture_reference "
                               f"{cfg.posture_reference!r} (its tasks: "
