@@ -40,14 +40,16 @@ def random_q(robot, rng: np.random.Generator, shrink: float = 0.9) -> np.ndarray
 
 def fd_jacobian(robot, q: np.ndarray, f, eps: float = 1e-7) -> np.ndarray:
     """Forward-difference Jacobian of ``f()`` (read from ``robot`` after
-    ``robot.update``) with respect to ``q``; restores ``robot`` at ``q``."""
+    ``robot.update``) along the configuration manifold: column k is
+    ``(f(q ⊕ eps e_k) - f(q)) / eps`` (``robot.integrate``: ``q + eps e_k`` when
+    nq = nv); restores ``robot`` at ``q``."""
     robot.update(q)
     f0 = np.asarray(f(), dtype=float)
     J = np.zeros((f0.size, robot.nv))
     for k in range(robot.nv):
         dq = np.zeros(robot.nv)
         dq[k] = eps
-        robot.update(q + dq)
+        robot.update(robot.integrate(q, dq))
         J[:, k] = (np.asarray(f(), dtype=float) - f0) / eps
     robot.update(q)
     return J

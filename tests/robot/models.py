@@ -68,21 +68,3 @@ def toy_yaml(tmp_path: Path, **changes: object) -> Path:
 
 def robot_file(name: str) -> Path:
     return ROOT / "robots" / name
-
-
-def fd_jacobian(robot, q, f, eps: float = 1e-7):
-    """Forward-difference Jacobian of ``f()`` along the configuration manifold:
-    column k is ``(f(q ⊕ eps e_k) - f(q)) / eps`` (``robot.integrate``); restores
-    ``robot`` at ``q``."""
-    import numpy as np
-
-    robot.update(q)
-    f0 = np.asarray(f(), dtype=float)
-    J = np.zeros((f0.size, robot.nv))
-    for k in range(robot.nv):
-        dv = np.zeros(robot.nv)
-        dv[k] = eps
-        robot.update(robot.integrate(q, dv))
-        J[:, k] = (np.asarray(f(), dtype=float) - f0) / eps
-    robot.update(q)
-    return J

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tests.robot.models import fd_jacobian
+from tests.conftest import fd_jacobian
 from tests.tasks.common import load, run
 from wbc import ComTask, JointPositionLimit, JointVelocityLimit, PoseTask, PostureTask, Stack
 

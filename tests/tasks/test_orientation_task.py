@@ -7,8 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tests.conftest import random_q
-from tests.robot.models import fd_jacobian
+from tests.conftest import fd_jacobian, random_q
 from tests.tasks.common import run
 from wbc import OrientationTask, PositionTask, Stack
 

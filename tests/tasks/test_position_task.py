@@ -7,8 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import near_elbow, random_q
-from tests.robot.models import fd_jacobian
+from tests.conftest import fd_jacobian, near_elbow, random_q
 from tests.tasks.common import run
 from wbc import ConfigError, PoseTask, PositionTask, PostureTask, RepulsionTask, Stack
 

@@ -55,7 +55,7 @@ def test_any_joint_continuous_and_floating(tmp_path):
     twist for a free-flyer; the Jacobian its exact derivative."""
     import math
 
-    from tests.robot.models import fd_jacobian, toy_yaml
+    from tests.robot.models import toy_yaml
     from tests.tasks.common import load
     from wbc import load_robot
 
