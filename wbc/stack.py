@@ -212,9 +212,10 @@ class Stack:
 
     @property
     def pose(self) -> Any:
-        """Compatibility accessor (the carry loop's): the task named ``"pose"``, else
-        the first task of type ``pose``, else None.  New code asks
-        :meth:`task` by the name in its own config."""
+        """Compatibility accessor (the demo's and the bench's): the task named
+        ``"pose"``, else the first task of type ``pose``, else None.  New code
+        asks :meth:`task` by the name in its own config (as the carry loop does:
+        ``CarryConfig.pose_task``)."""
         t = self.find("pose")
         if t is not None:
             return t
