@@ -7,8 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tests.conftest import fd_jacobian, random_q
-from tests.tasks.common import run
+from tests.tasks.common import assert_jacobian_is_the_error_derivative, run
 from wbc import OrientationTask, PositionTask, Stack
 
 
@@ -18,15 +17,8 @@ def _target(robot, rot=(0.3, -0.2, 0.4)):
 
 @pytest.mark.parametrize("axes", ["local", "world"])
 def test_jacobian_matches_finite_differences(baxter, axes):
-    rng = np.random.default_rng(8)
-    for _ in range(4):
-        q = random_q(baxter, rng)
-        baxter.update(q)
-        task = OrientationTask(baxter, "right_wrist", target=_target(baxter, rng.normal(0, 0.5, 3)),
-                               axes=axes)
-        J = task.compute_jacobian(baxter)
-        J_fd = -fd_jacobian(baxter, q, lambda t=task: t.compute_error(baxter))
-        np.testing.assert_allclose(J, J_fd, atol=3e-6)
+    assert_jacobian_is_the_error_derivative(baxter, lambda rng: OrientationTask(
+        baxter, "right_wrist", target=_target(baxter, rng.normal(0, 0.5, 3)), axes=axes), seed=8)
 
 
 @pytest.mark.parametrize("axes", ["local", "world"])

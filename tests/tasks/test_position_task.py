@@ -7,22 +7,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import fd_jacobian, near_elbow, random_q
-from tests.tasks.common import run
+from tests.conftest import near_elbow
+from tests.tasks.common import assert_jacobian_is_the_error_derivative, run
 from wbc import ConfigError, PoseTask, PositionTask, PostureTask, RepulsionTask, Stack
 
 
 @pytest.mark.parametrize("axes", ["world", "local"])
 def test_jacobian_matches_finite_differences(baxter, axes):
-    rng = np.random.default_rng(5)
-    for _ in range(4):
-        q = random_q(baxter, rng)
-        baxter.update(q)
-        task = PositionTask(baxter, "right_lower_forearm", point=[0.05, -0.02, 0.1], axes=axes,
-                            target=rng.normal(0.5, 0.2, 3))
-        J = task.compute_jacobian(baxter)
-        J_fd = -fd_jacobian(baxter, q, lambda t=task: t.compute_error(baxter))
-        np.testing.assert_allclose(J, J_fd, atol=3e-6)
+    assert_jacobian_is_the_error_derivative(baxter, lambda rng: PositionTask(
+        baxter, "right_lower_forearm", point=[0.05, -0.02, 0.1], axes=axes,
+        target=rng.normal(0.5, 0.2, 3)), seed=5)
 
 
 def test_a_mask_removes_rows(baxter):
