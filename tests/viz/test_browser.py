@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 from tests.viz.conftest import make_carry
-from wbc.viz.browser import pixel_stats, screenshot
+from wbc.viz.browser import BrowserError, pixel_stats, screenshot
 from wbc.viz.feed import Watch
 from wbc.viz.live import LiveView
 
@@ -19,11 +19,15 @@ from wbc.viz.live import LiveView
 MIN_ROBOT_PIXELS = 5000
 
 
-def _shot(url: str, path, budget_ms: int = 4000, **kw):
-    stats = pixel_stats(screenshot(url, path, budget_ms=budget_ms, **kw))
-    if stats.robot < MIN_ROBOT_PIXELS:                 # a slow start: once more, longer
-        stats = pixel_stats(screenshot(url, path, budget_ms=2 * budget_ms + 4000, **kw))
-    return stats
+def _shot(url: str, path, yellow: tuple[int, int] = (0, 10**9), **kw):
+    """A shot once the page shows the robot with between ``yellow[0]`` and
+    ``yellow[1]`` elbow pixels, within 90 s of wall clock (a loaded 2-core machine
+    takes ~20 s for the live page, a quiet one ~4 s)."""
+    def shows(png) -> bool:
+        stats = pixel_stats(png)
+        return stats.robot > MIN_ROBOT_PIXELS and yellow[0] < stats.yellow < yellow[1]
+
+    return pixel_stats(screenshot(url, path, shows, timeout=90.0, **kw))
 
 
 def test_the_live_page_draws_the_robot(chromium, robot_model, tmp_path):
@@ -34,7 +38,7 @@ def test_the_live_page_draws_the_robot(chromium, robot_model, tmp_path):
         ctrl.run(4.5)                      # the forearm is near
         world.close()
         assert view.flush(timeout=20.0) and view.error is None
-        stats = _shot(view.url, tmp_path / "live.png")
+        stats = _shot(view.url, tmp_path / "live.png", yellow=(200, 10**9))
         assert stats.robot > MIN_ROBOT_PIXELS, stats
         assert stats.yellow > 200, stats               # β < 1: the elbow turned yellow
     finally:
@@ -43,11 +47,13 @@ def test_the_live_page_draws_the_robot(chromium, robot_model, tmp_path):
 
 def test_the_recorded_replay_draws_the_robot_offline(chromium, recording, tmp_path):
     _, page = recording
-    start = _shot(page.resolve().as_uri() + "#t=0.5", tmp_path / "start.png", offline=True)
-    near = _shot(page.resolve().as_uri() + "#t=4.5", tmp_path / "near.png", offline=True)
-    assert start.robot > MIN_ROBOT_PIXELS and near.robot > MIN_ROBOT_PIXELS, (start, near)
     # the animation plays: at 0.5 s the elbow has its own colour, at 4.5 s (obstacle
     # near, β low) it is yellow
+    start = _shot(page.resolve().as_uri() + "#t=0.5", tmp_path / "start.png", (-1, 100),
+                  offline=True)
+    near = _shot(page.resolve().as_uri() + "#t=4.5", tmp_path / "near.png", (200, 10**9),
+                 offline=True)
+    assert start.robot > MIN_ROBOT_PIXELS and near.robot > MIN_ROBOT_PIXELS, (start, near)
     assert start.yellow < 100 < 200 < near.yellow, (start, near)
 
 
@@ -56,58 +62,55 @@ def test_the_live_page_gets_the_replay_at_the_end(chromium, robot_model, recordi
     view = LiveView(robot_model)
     try:
         assert view.replay(rec)
-        stats = _shot(view.url, tmp_path / "replayed.png", budget_ms=8000)   # 3 MB to load
+        stats = _shot(view.url, tmp_path / "replayed.png")             # 3 MB to load
         assert stats.robot > MIN_ROBOT_PIXELS, stats
     finally:
         view.close()
 
 
-def test_a_blank_page_has_no_robot(chromium, tmp_path):
+def test_a_blank_page_has_no_robot_and_never_shows_one(chromium, tmp_path):
     blank = tmp_path / "blank.html"
     blank.write_text("<!DOCTYPE html><html><body style='background:#eef'></body></html>")
-    stats = pixel_stats(screenshot(blank.as_uri(), tmp_path / "blank.png", budget_ms=500))
-    assert stats.robot == 0 and stats.yellow == 0
+    seen = []
+
+    def shows_robot(png) -> bool:
+        seen.append(pixel_stats(png))
+        return seen[-1].robot > 0
+
+    with pytest.raises(BrowserError, match=r"did not show what was asked within 6 s"):
+        screenshot(blank.as_uri(), tmp_path / "blank.png", shows_robot, timeout=6.0, every=0.2)
+    assert seen and all(s.robot == 0 and s.yellow == 0 for s in seen), seen
+    assert (tmp_path / "blank.png").is_file()                  # the last shot is kept
 
 
-def _fake_browser(tmp_path, hangs: int):
-    """A stand-in for chromium: its first ``hangs`` launches start a child and
-    sleep (a virtual-time budget that never runs out); the next writes the shot."""
-    count = tmp_path / "launches"
+def _fake_browser(tmp_path, answers: bool):
+    """A stand-in for chromium that starts a child and never answers on its
+    DevTools pipe (``answers=False``), or exits at once (``answers=True``: it
+    closes the pipe)."""
     exe = tmp_path / "fake-chromium"
-    exe.write_text(f"""#!/bin/sh
-n=$(cat {count} 2>/dev/null || echo 0); n=$((n + 1)); echo $n > {count}
-if [ $n -le {hangs} ]; then sleep 300 & echo $! >> {tmp_path / 'children'}; sleep 300; fi
-for a in "$@"; do
-  case $a in --screenshot=*) cp {tmp_path / 'shot.png'} "${{a#--screenshot=}}";; esac
-done
-""")
+    hang = f"sleep 300 & echo $! > {tmp_path / 'child'}; sleep 300"
+    exe.write_text(f"#!/bin/sh\n{'exit 7' if answers else hang}\n")
     exe.chmod(0o755)
-    from PIL import Image
-
-    Image.new("RGB", (8, 8), (140, 20, 20)).save(tmp_path / "shot.png")
-    return exe, count
+    return exe
 
 
-def test_a_launch_that_hangs_is_killed_and_tried_again(tmp_path, monkeypatch):
+def test_a_browser_that_never_answers_is_killed_and_a_clear_error(tmp_path, monkeypatch):
     import os
+    import time
 
-    exe, count = _fake_browser(tmp_path, hangs=1)
-    monkeypatch.setenv("WBC_CHROMIUM", str(exe))
-    out = screenshot("http://127.0.0.1:1/", tmp_path / "out.png", timeout=1.0, attempts=2)
-    assert out.is_file() and count.read_text().strip() == "2"
-    assert pixel_stats(out).robot == 64                        # the second launch's shot
-    child = int((tmp_path / "children").read_text().split()[0])
+    monkeypatch.setenv("WBC_CHROMIUM", str(_fake_browser(tmp_path, answers=False)))
+    t0 = time.monotonic()
+    with pytest.raises(BrowserError, match=r"within 1 s \(chromium did not answer Target"):
+        screenshot("http://127.0.0.1:1/", tmp_path / "out.png", timeout=1.0)
+    assert time.monotonic() - t0 < 5.0
+    child = int((tmp_path / "child").read_text().split()[0])
     status = f"/proc/{child}/status"                           # its whole group was killed:
     if os.path.exists(status):                                # gone, or a zombie not yet reaped
         state = next(ln for ln in open(status) if ln.startswith("State:"))
         assert "Z" in state, state
 
 
-def test_a_browser_that_always_hangs_is_a_clear_error(tmp_path, monkeypatch):
-    from wbc.viz.browser import BrowserError
-
-    exe, count = _fake_browser(tmp_path, hangs=9)
-    monkeypatch.setenv("WBC_CHROMIUM", str(exe))
-    with pytest.raises(BrowserError, match=r"within 0.5 s, 2 times"):
-        screenshot("http://127.0.0.1:1/", tmp_path / "out.png", timeout=0.5, attempts=2)
-    assert count.read_text().strip() == "2"
+def test_a_browser_that_exits_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("WBC_CHROMIUM", str(_fake_browser(tmp_path, answers=True)))
+    with pytest.raises(BrowserError, match=r"chromium exited"):
+        screenshot("http://127.0.0.1:1/", tmp_path / "out.png", timeout=10.0)
