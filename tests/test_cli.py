@@ -80,7 +80,7 @@ def test_check_validates_scenarios_and_perception_configs(capsys):
     files = [ROOT / "scenarios" / "default.yaml", ROOT / "tasks" / "perception.yaml"]
     assert main(["check", *map(str, files)]) == EXIT_OK
     out = capsys.readouterr().out
-    assert "default.yaml: ok (scenario, world built)" in out
+    assert "default.yaml: ok (scenario)" in out
     assert "perception.yaml: ok (perception)" in out
 
 

@@ -555,28 +555,28 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _check_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="stack, robot, scenario or perception YAML files to validate")
-
-
-def _check_one(path: str) -> str:
-    """Validate one file, building a scenario's world; return its kind."""
-    from wbc.config.check import check_file
-
-    return check_file(path, build_world=True)
+    p.add_argument("--robot", metavar="FILE", default=None,
+                   help="robot description that perception configs name frames of "
+                        "(default: robots/baxter.yaml)")
 
 
 @command("check", "validate configuration files without running anything",
          "wbc check tasks/avoid.yaml robots/baxter.yaml\nwbc check scenarios/*.yaml",
-         "Validate configuration files without running anything: task stacks (tasks/*.yaml), "
-         "robot descriptions (robots/*.yaml), scenarios (scenarios/*.yaml: also builds the "
-         "world, which checks the robot file, the initial joints against its limits and the "
-         "box placement) and perception configs (tasks/perception.yaml). Each file gets one "
-         "line: ok and its kind, or the error naming the field and the bad value.")
+         "Validate configuration files without running anything, exactly as a run loads "
+         "them: task stacks (tasks/*.yaml, names checked against their robot), robot "
+         "descriptions (robots/*.yaml), scenarios (scenarios/*.yaml: builds the world, which "
+         "checks the robot file, the initial joints against its limits, the box placement "
+         "and the model MuJoCo compiles) and perception configs (tasks/perception.yaml: "
+         "frame names checked against --robot). Each file gets one line: ok and its kind, "
+         "or the error naming the field and the bad value.")
 @arguments(_check_args)
 def _cmd_check(args: argparse.Namespace) -> int:
+    from wbc.config.check import check_file
+
     bad = 0
     for f in args.files:
         try:
-            kind = _check_one(f)
+            kind = check_file(f, robot=args.robot)
         except WbcError as exc:
             if args.debug:
                 raise

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from wbc.profiles import min_jerk
 from wbc.world.obstacles import ObstaclePath
-from wbc.world.partner import min_jerk
 from wbc.world.scenario import ObstacleConfig
 
 

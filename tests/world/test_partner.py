@@ -6,7 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbc.world.partner import IDEAL, PARAMETERS, Person, _SlowDrift, _Tremor, min_jerk
+from wbc.config.person import PARAMETERS
+from wbc.profiles import min_jerk
+from wbc.world.noise import SlowDrift, Tremor
+from wbc.world.person import IDEAL, Person
 
 
 def test_a_person_is_a_seeded_draw_within_the_literature_ranges():
@@ -30,14 +33,14 @@ def test_hands_are_a_dynamic_body_not_mocap(make_world):
     assert m.body_mocapid[b] == -1
     assert m.body_mass[b] == pytest.approx(world.person.mass)
     assert m.body_dofnum[b] == 6                     # 3 slides + 3 wrist hinges
-    gains = m.actuator_gainprm[world._partner_act, 0]
+    gains = m.actuator_gainprm[world.partner_actuators, 0]
     assert np.allclose(gains, [world.person.stiffness_u, world.person.stiffness_y,
                                world.person.stiffness_z])
 
 
 def test_the_grip_builds_up_to_the_intended_squeeze(make_world):
     world = make_world(partner={"ideal": True, "params": {"grip_margin": 0.5}},
-                       carry={"start_time": 100.0})
+                       carry={"start_time": 100.0}, duration=200.0)
     world.robot.clock.sleep_until(1.5)
     F = 1.5 * world.truth.slip_threshold
     push = world.truth.partner_push()
@@ -52,7 +55,8 @@ def test_scripted_interference_presses_harder_then_eases_off(make_world):
     script = [{"start": 1.0, "delta": 8.0, "rise": 0.4, "hold": 0.6},
               {"start": 2.5, "delta": -5.0, "rise": 0.4, "hold": 0.6}]
     world = make_world(partner={"ideal": True, "params": {"grip_margin": 0.8},
-                                "interference": script}, carry={"start_time": 100.0})
+                                "interference": script},
+                       carry={"start_time": 100.0}, duration=200.0)
     F0 = 1.8 * world.truth.slip_threshold
     got = {}
     for t in (0.9, 1.6, 2.45, 3.1, 4.0):
@@ -93,7 +97,7 @@ def test_the_partner_moves_after_their_reaction_delay_at_their_own_pace(make_wor
 
 def test_tremor_is_narrow_band_at_its_frequency():
     rng = np.random.default_rng(0)
-    tr = _Tremor(10.0, 0.004, rng)
+    tr = Tremor(10.0, 0.004, rng)
     x = np.array([tr.step() for _ in range(50000)])
     assert x.std() == pytest.approx(1.0, rel=0.1)
     f = np.fft.rfftfreq(len(x), 0.004)
@@ -165,7 +169,7 @@ def test_the_box_sliding_on_the_palms_is_a_slip_while_they_press(make_world):
 
 def test_holding_the_box_still_the_partner_feels_no_slip(make_world, tracker):
     """Held at the grip the partner means, the box does not slide on the palms."""
-    world = make_world(carry={"start_time": 100.0})
+    world = make_world(carry={"start_time": 100.0}, duration=200.0)
     tracker(world, [0.0, 0.0, 0.0], 100.0, 1.0).run(2.0)
     assert world.partner.slips_felt == 0
     assert world.partner.slip_speed < 0.002
@@ -178,14 +182,14 @@ def test_the_postural_drift_is_slow_with_its_stationary_spread():
     process's rate is white: its increments over a step ``dt`` are ``sigma
     sqrt(2 (1 - exp(-dt / tau)))``, ~``sigma sqrt(2 dt / tau)``."""
     sigma, tau, smoothing, dt, n = 0.006, 2.0, 0.5, 0.01, 400
-    d = _SlowDrift(sigma, tau, smoothing, dt, np.random.default_rng(3), n)
+    d = SlowDrift(sigma, tau, smoothing, dt, np.random.default_rng(3), n)
     for _ in range(int(5 * tau / dt)):              # reach the stationary spread
         d.step()
     x = np.array([d.step() for _ in range(int(4 * tau / dt))])      # (steps, n)
     assert x.std() == pytest.approx(sigma, rel=0.05)
     v = np.diff(x, axis=0) / dt
     assert np.sqrt(np.mean(v ** 2)) == pytest.approx(sigma / np.sqrt(tau * smoothing), rel=0.05)
-    plain = _SlowDrift(sigma, tau, 0.0, dt, np.random.default_rng(3), n)   # no lag: OU
+    plain = SlowDrift(sigma, tau, 0.0, dt, np.random.default_rng(3), n)   # no lag: OU
     y = np.array([plain.step() for _ in range(int(2 * tau / dt))])
     step = np.sqrt(np.mean(np.diff(y, axis=0) ** 2))
     assert step == pytest.approx(sigma * np.sqrt(2.0 * (1.0 - np.exp(-dt / tau))), rel=0.05)
@@ -197,7 +201,7 @@ def test_the_hands_feel_no_slip_while_the_grip_builds_up(make_world, tracker):
     equilibrium walked ~2 mm in 40 ms before the grip was firm, the hands slid
     down the box at 17 mm/s and felt it as a slip at 0.08 s (a reflex before
     the carry)."""
-    world = make_world(carry={"start_time": 100.0}, partner={"seed": 9})
+    world = make_world(carry={"start_time": 100.0}, duration=200.0, partner={"seed": 9})
     tracker(world, [0.0, 0.0, 0.0], 100.0, 1.0).run(1.0)
     assert world.partner.slips_felt == 0
 

@@ -99,13 +99,14 @@ def test_unknown_partner_parameter(tmp_path, base):
     base["partner"]["params"] = {"stiffnes_u": 500}
     with pytest.raises(ConfigError, match="unknown partner parameter 'stiffnes_u'") as e:
         load_scenario(write(tmp_path, base))
-    assert e.value.field == "partner.params"
+    assert e.value.field == "partner.params.stiffnes_u" and e.value.value == 500
 
 
 def test_partner_parameter_out_of_bounds(tmp_path, base):
     base["partner"]["params"] = {"reaction_delay": 3.0}
-    with pytest.raises(ConfigError, match=r"reaction_delay.*\[0.0, 1.0\] s, got 3.0"):
+    with pytest.raises(ConfigError, match=r"reaction_delay.*\[0.0, 1.0\] s, got 3.0") as e:
         load_scenario(write(tmp_path, base))
+    assert e.value.field == "partner.params.reaction_delay" and e.value.value == 3.0
 
 
 def test_camera_range_and_intervals(tmp_path, base):
@@ -116,7 +117,12 @@ def test_camera_range_and_intervals(tmp_path, base):
     base["ft_sensor"]["dropouts"] = [[2.0, 1.0]]
     with pytest.raises(ConfigError, match="end > start") as e:
         load_scenario(write(tmp_path, base))
-    assert e.value.field == "ft_sensor.dropouts"
+    assert e.value.field == "ft_sensor.dropouts[0]" and e.value.value == [2.0, 1.0]
+    base["ft_sensor"]["dropouts"] = []
+    base["camera"]["dropouts"] = [[1.0, 2.0], [3.0, 3.0]]
+    with pytest.raises(ConfigError, match="end > start") as e:
+        load_scenario(write(tmp_path, base))
+    assert e.value.field == "camera.dropouts[1]" and e.value.value == [3.0, 3.0]
 
 
 def test_not_yaml(tmp_path):

@@ -10,6 +10,11 @@ is validated by a pydantic model derived from :class:`Strict`:
   (pydantic's lax mode would coerce it), also inside lists and mappings of
   numbers (one level deep: the items of a list or the values of a mapping).
 
+A check that spans fields (``a < b``, a section that must cover another) is
+a validator of the schema that raises :class:`FieldError` naming the field to
+blame and its value, so that the error names that field rather than the
+section holding both.
+
 Errors are turned into :class:`wbc.errors.ConfigError` (file, field, value)
 by :func:`wbc.config.loader.load_model`, the one way configuration errors are
 reported.
@@ -51,6 +56,18 @@ def _is_numeric(annotation: Any) -> bool:
         vals = args[1:] if origin is dict else args
         return any(_is_numeric(a) for a in vals if a is not Ellipsis)
     return False
+
+
+class FieldError(ValueError):
+    """A validator's error about one field below the model it validates:
+    ``loc`` the path from that model (names and list indices, e.g.
+    ``("carry", "start_time")`` or ``(2,)``), ``value`` the offending value.
+    The loader appends ``loc`` to the model's own place in the file."""
+
+    def __init__(self, message: str, loc: tuple[str | int, ...], value: Any) -> None:
+        super().__init__(message)
+        self.loc = tuple(loc)
+        self.value = value
 
 
 class BooleanInput:

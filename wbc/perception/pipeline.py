@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from wbc.errors import ConfigError
 from wbc.interface import DepthFrame
 from wbc.perception.cloud import DepthProjector
 from wbc.perception.config import PerceptionConfig, load_perception_config
@@ -109,11 +108,7 @@ class Perception:
         self.exclusion = ExclusionRegions(robot, cfg.exclusion.regions, cfg.exclusion.margin,
                                           source=src)
         self.static = ExclusionRegions(robot, cfg.static, cfg.exclusion.margin, field="static",
-                                       source=src)
-        for i, r in enumerate(cfg.static):
-            if r.frame != "world":
-                raise ConfigError("static regions are in the world frame", file=src,
-                                  field=f"static[{i}].frame", value=r.frame)
+                                       source=src)   # world-frame regions (the schema checks)
         s = cfg.segment
         self.segmenter = Segmenter(s.method, s.connectivity, s.min_voxels, s.min_points, s.gap)
         self._data_now = robot.model.createData()

@@ -7,8 +7,10 @@ with ``world.truth`` (ground truth: events, squeeze, distances).  See
 ``docs/world.md``.
 """
 
-from wbc.world.scenario import Scenario, load_scenario, scenario_from_dict
-from wbc.world.world import GroundTruth, SimRobot, World
+from wbc.config.scenario import Scenario, load_scenario, scenario_from_dict
+from wbc.world.sim_robot import SimRobot
+from wbc.world.truth import GroundTruth
+from wbc.world.world import World
 
 __all__ = ["GroundTruth", "Scenario", "SimRobot", "World", "load_scenario",
            "scenario_from_dict"]

@@ -51,9 +51,9 @@ from wbc.world.mjcf import (
 if TYPE_CHECKING:
     import mujoco
 
+    from wbc.config.scenario import BoxConfig, ContactConfig
     from wbc.world.events import EventLog
     from wbc.world.mjcf import Mjcf
-    from wbc.world.scenario import BoxConfig, ContactConfig
 
 BOX_BODY = "box"
 BOX_GEOM = "box"

@@ -63,8 +63,8 @@ from wbc.interface import CameraIntrinsics, DepthFrame
 if TYPE_CHECKING:
     import mujoco
 
+    from wbc.config.scenario import CameraConfig, DepthNoise
     from wbc.world.mjcf import Mjcf
-    from wbc.world.scenario import CameraConfig, DepthNoise
 
 CAMERA_NAME = "depth_camera"
 #: near and far clipping planes of the renderer (m); readings beyond ``range``

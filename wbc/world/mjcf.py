@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -284,14 +285,27 @@ class Mjcf:
         return ET.tostring(self.root, encoding="unicode")
 
     def compile(self) -> mujoco.MjModel:
-        """Compile to a ``mujoco.MjModel`` (a MuJoCo error becomes a ConfigError)."""
+        """Compile to a ``mujoco.MjModel``; a model MuJoCo rejects is a
+        :class:`ModelRejected` (a ConfigError) with the element names it quotes."""
         import mujoco
 
         xml = self.to_xml()
         try:
             return mujoco.MjModel.from_xml_string(xml)
         except ValueError as exc:
-            raise ConfigError(f"MuJoCo rejected the generated model: {exc}") from None
+            raise ModelRejected(str(exc)) from None
+
+
+class ModelRejected(ConfigError):
+    """MuJoCo rejected a generated model: ``text`` is its message, ``names`` the
+    element names it quotes (``Element name 'box'``, ``unrecognized name 'stand'``),
+    ``in_option`` whether it is about ``<option>`` (the physics settings)."""
+
+    def __init__(self, text: str) -> None:
+        self.text = "; ".join(s.strip() for s in text.splitlines() if s.strip())
+        self.names = re.findall(r"name '([^']*)'", text)
+        self.in_option = " in option" in text
+        super().__init__(f"MuJoCo rejected the generated model: {self.text}")
 
 
 # ------------------------------------------------------------------------ the robot

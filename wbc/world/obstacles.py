@@ -32,8 +32,8 @@ from wbc.world.mjcf import GROUP_SCENE, OBSTACLE, contact_attrs, matrix_to_quat,
 if TYPE_CHECKING:
     import mujoco
 
+    from wbc.config.scenario import ObstacleConfig
     from wbc.world.mjcf import Mjcf, RobotParts
-    from wbc.world.scenario import ObstacleConfig
 
 
 class ObstaclePath:

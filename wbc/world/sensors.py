@@ -45,8 +45,8 @@ from wbc.interface import WrenchSample
 if TYPE_CHECKING:
     import mujoco
 
+    from wbc.config.scenario import FTSensorConfig, PadConfig
     from wbc.world.mjcf import Mjcf
-    from wbc.world.scenario import FTSensorConfig, PadConfig
 
 PAD_BODY = "ee_pad"
 PAD_GEOM = "ee_pad"

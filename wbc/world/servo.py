@@ -61,9 +61,9 @@ import numpy as np
 if TYPE_CHECKING:
     import mujoco
 
+    from wbc.config.scenario import ServoConfig
     from wbc.robot.model import RobotModel
     from wbc.world.mjcf import Mjcf, RobotParts
-    from wbc.world.scenario import ServoConfig
 
 #: defaults by Baxter joint (suffix of the joint name): Kp (N m/rad), Kd (N m s/rad),
 #: armature (kg m^2)
