@@ -1,6 +1,6 @@
 # Perception (NOTES.md section 4; docs/perception.md): depth camera -> obstacle
 # clusters -> closest robot-obstacle pairs for the repulsion task (A19) and β (A29).
-# Schema: wbc/perception/config.py (unknown keys are errors).  SI units: m, s.
+# Schema: wbc/config/perception.py (unknown keys are errors).  SI units: m, s.
 # Frames: world = the robot's URDF root; `ee` = the robot description's ee_frame
 # (right_gripper: z along the squeeze axis into the box, x across the box
 # (world -y at the grasp), y down).

@@ -58,10 +58,26 @@ def _measure(node: yaml.Node, depth: int, memo: dict[int, tuple[int, int] | None
     return size, height
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing to compose nodes beyond :data:`MAX_DEPTH`
+    (its composer recurses once per level)."""
+
+    _depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _TooLarge(f"nested more than {MAX_DEPTH} levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
 def _parse(text: str) -> Any:
     """``yaml.safe_load(text)``, refusing documents beyond the bounds before
     they are built (:class:`_TooLarge`)."""
-    loader = yaml.SafeLoader(text)
+    loader = _Loader(text)
     try:
         node = loader.get_single_node()
         if node is None:
@@ -97,9 +113,6 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"not valid YAML{where}: {problem}", file=path) from None
     except _TooLarge as exc:
         raise ConfigError(f"refused: {exc}", file=path) from None
-    except RecursionError:
-        raise ConfigError(f"refused: nested more than {MAX_DEPTH} levels deep",
-                          file=path) from None
     if not isinstance(data, dict):
         if isinstance(data, list):
             raise ConfigError(f"the top level must be a mapping of keys to values, not a list "

@@ -7,7 +7,10 @@ duration and the physics settings.  Every field has an SI unit, given in its
 description; every default is the built-in default world.  Unknown keys, NaN,
 inf and booleans for numbers are refused (:class:`wbc.config.base.Strict`), and
 so is every cross-field mistake the schema can see (a lift cue after the end,
-an interval that ends before it starts, ...).  A bad file gives a
+an interval that ends before it starts, a camera looking along its up vector,
+...) and every value no carry has, which would overflow the world's geometry
+(positions beyond :data:`WORLD_EXTENT`, a box side over 2 m, gravity over 10 g,
+...: docs/world.md section 10 lists the bounds).  A bad file gives a
 :class:`wbc.errors.ConfigError` naming the file, the field (dotted path) and the
 offending value (:func:`wbc.config.loader.load_model`).  What only the built
 world can check (the robot file, ``robot.q0`` against its joint limits, the box
@@ -37,6 +40,20 @@ Vec3 = tuple[float, float, float]
 Pos = Annotated[float, Field(gt=0.0)]
 NonNeg = Annotated[float, Field(ge=0.0)]
 Seed = Annotated[int, Field(ge=0)]
+
+#: the scene fits in a cube of +-WORLD_EXTENT m about the robot's root: a
+#: position or a displacement beyond it is a mistake (and overflows the geometry)
+WORLD_EXTENT = 100.0
+Coord = Annotated[float, Field(ge=-WORLD_EXTENT, le=WORLD_EXTENT)]
+Point = tuple[Coord, Coord, Coord]
+#: an angle of at most a turn either way (rad)
+Angle = Annotated[float, Field(ge=-2.0 * math.pi, le=2.0 * math.pi)]
+#: gravity, per axis: at most 10 g (m/s^2)
+Accel = Annotated[float, Field(ge=-100.0, le=100.0)]
+#: a colour channel
+Channel = Annotated[float, Field(ge=0.0, le=1.0)]
+#: MuJoCo's solref: (time constant s, damping ratio)
+Solref = tuple[Annotated[float, Field(gt=0.0, le=1.0)], Annotated[float, Field(gt=0.0, le=100.0)]]
 
 
 def _intervals(v: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -74,19 +91,21 @@ class ContactConfig(Strict):
     docs/world.md, section 5.
     """
 
-    solref: tuple[Pos, Pos] = (0.02, 1.0)
-    solimp: tuple[float, float, Pos, float, Pos] = (0.95, 0.99, 0.001, 0.5, 2.0)
+    solref: Solref = (0.02, 1.0)
+    solimp: tuple[float, float, Annotated[float, Field(gt=0.0, le=1.0)],
+                  Annotated[float, Field(gt=0.0, lt=1.0)],
+                  Annotated[float, Field(ge=1.0, le=100.0)]] = (0.95, 0.99, 0.001, 0.5, 2.0)
     condim: Literal[1, 3, 4, 6] = 4
-    torsional: NonNeg = 0.01
-    margin: NonNeg = 0.0
+    torsional: Annotated[float, Field(ge=0.0, le=0.1)] = 0.01
+    margin: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
     #: the holding contacts (the robot's pad and the partner's palms on the box):
     #: their own ``solref`` (compliant layers: rubber, skin); None: ``solref``
-    grip_solref: tuple[Pos, Pos] | None = (0.04, 1.0)
+    grip_solref: Solref | None = (0.04, 1.0)
     #: the box's contact with its stand: its own ``solref`` (the cardboard bottom:
     #: as compliant as the pad's layer, overdamped); None: ``solref``
-    support_solref: tuple[Pos, Pos] | None = (0.04, 1.5)
+    support_solref: Solref | None = (0.04, 1.5)
     #: Coulomb friction of the box on its stand (a box on a wooden table); None: the box's
-    support_friction: Pos | None = 0.35
+    support_friction: Annotated[float, Field(gt=0.0, le=2.0)] | None = 0.35
 
     @field_validator("solimp")
     @classmethod
@@ -104,12 +123,12 @@ class PhysicsConfig(Strict):
     timestep: float = Field(0.002, gt=0.0, le=0.01)
     integrator: Literal["implicitfast", "implicit", "Euler", "RK4"] = "implicitfast"
     cone: Literal["elliptic", "pyramidal"] = "elliptic"
-    impratio: float = Field(10.0, ge=1.0)
+    impratio: float = Field(10.0, ge=1.0, le=1000.0)
     solver: Literal["Newton", "CG", "PGS"] = "Newton"
     iterations: int = Field(50, ge=1, le=1000)
     tolerance: float = Field(1e-8, gt=0.0)
-    noslip_iterations: int = Field(0, ge=0)
-    gravity: Vec3 = (0.0, 0.0, -9.81)
+    noslip_iterations: int = Field(0, ge=0, le=1000)
+    gravity: tuple[Accel, Accel, Accel] = (0.0, 0.0, -9.81)
     actor_rate: float = Field(250.0, gt=0.0)
     contact: ContactConfig = Field(default_factory=ContactConfig)
 
@@ -126,9 +145,12 @@ class ServoConfig(Strict):
     """Joint position servo (Baxter's position mode): per-joint overrides of the
     defaults of :mod:`wbc.world.servo` (keys are controlled joint names)."""
 
-    kp: dict[str, Pos] = Field(default_factory=dict, description="stiffness, N m/rad")
-    kd: dict[str, NonNeg] = Field(default_factory=dict, description="damping, N m s/rad")
-    armature: dict[str, NonNeg] = Field(default_factory=dict, description="rotor inertia, kg m^2")
+    kp: dict[str, Annotated[float, Field(gt=0.0, le=1e5)]] = Field(
+        default_factory=dict, description="stiffness, N m/rad")
+    kd: dict[str, Annotated[float, Field(ge=0.0, le=1e4)]] = Field(
+        default_factory=dict, description="damping, N m s/rad")
+    armature: dict[str, Annotated[float, Field(ge=0.0, le=100.0)]] = Field(
+        default_factory=dict, description="rotor inertia, kg m^2")
     gravity_compensation: float = Field(1.0, ge=0.0, le=1.5,
                                         description="fraction of the arm's weight compensated")
     command_delay: float = Field(0.004, ge=0.0, le=0.2, description="transport delay, s")
@@ -137,11 +159,15 @@ class ServoConfig(Strict):
                                description="set-point speed limit, fraction of the URDF's")
 
 
+PadLength = Annotated[float, Field(gt=0.0, le=0.5)]
+
+
 class PadConfig(Strict):
     """The EE pad: a plate at the EE frame; ``size`` (m) along the EE frame's
-    x, y and z (z: thickness, along the squeeze axis); ``mass`` (kg)."""
+    x, y and z (z: thickness, along the squeeze axis; each at most 0.5 m);
+    ``mass`` (kg)."""
 
-    size: tuple[Pos, Pos, Pos] = (0.10, 0.10, 0.01)
+    size: tuple[PadLength, PadLength, PadLength] = (0.10, 0.10, 0.01)
     mass: float = Field(0.05, gt=0.0, le=2.0)
 
 
@@ -154,16 +180,20 @@ class RobotSection(Strict):
     q0: dict[str, float] = Field(default_factory=dict)
     servo: ServoConfig = Field(default_factory=ServoConfig)
     pad: PadConfig = Field(default_factory=PadConfig)
-    position_noise: NonNeg = 0.0
-    velocity_noise: NonNeg = 0.0
+    position_noise: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    velocity_noise: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0
 
 
 # ------------------------------------------------------------------------------ box
 class BoxPose(Strict):
     """A box placement: centre ``pos`` (m, world) and ``yaw`` (rad) of its x axis."""
 
-    pos: Vec3
-    yaw: float = 0.0
+    pos: Point
+    yaw: Angle = 0.0
+
+
+#: a box two people carry: each side at most 2 m
+BoxLength = Annotated[float, Field(gt=0.0, le=2.0)]
 
 
 class BoxConfig(Strict):
@@ -182,7 +212,7 @@ class BoxConfig(Strict):
     """
 
     mass: float = Field(1.0, gt=0.0, le=30.0)
-    size: tuple[Pos, Pos, Pos] = (0.20, 0.30, 0.20)
+    size: tuple[BoxLength, BoxLength, BoxLength] = (0.20, 0.30, 0.20)
     friction: float = Field(0.6, gt=0.0, le=2.0)
     crush_force: float = Field(60.0, gt=0.0)
     placement: Literal["at_pad"] | BoxPose = "at_pad"
@@ -207,8 +237,8 @@ class CarryConfig(Strict):
 
     start_time: NonNeg = 1.0
     duration: Pos = 6.0
-    displacement: Vec3 = (0.05, 0.25, 0.15)
-    waypoints: list[Vec3] = Field(default_factory=list)
+    displacement: Point = (0.05, 0.25, 0.15)
+    waypoints: list[Point] = Field(default_factory=list)
 
 
 class Interference(Strict):
@@ -217,7 +247,7 @@ class Interference(Strict):
     holds for ``hold`` (s), and returns over ``rise``."""
 
     start: NonNeg
-    delta: float
+    delta: float = Field(ge=-500.0, le=500.0)
     rise: Pos = 0.5
     hold: NonNeg = 1.0
 
@@ -233,7 +263,7 @@ class PartnerConfig(Strict):
     seed: Seed = 0
     params: dict[str, float] = Field(default_factory=dict)
     grasp_time: NonNeg = 0.0
-    standoff: NonNeg = 0.03
+    standoff: Annotated[float, Field(ge=0.0, le=0.5)] = 0.03
     interference: list[Interference] = Field(default_factory=list)
     ideal: bool = False
 
@@ -257,8 +287,8 @@ class Waypoint(Strict):
     orientation ``rpy`` (rad, URDF convention)."""
 
     t: NonNeg
-    pos: Vec3
-    rpy: Vec3 = (0.0, 0.0, 0.0)
+    pos: Point
+    rpy: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
 
 
 class ObstacleConfig(Strict):
@@ -269,9 +299,9 @@ class ObstacleConfig(Strict):
 
     name: str = Field(min_length=1)
     shape: Literal["capsule", "sphere", "box"]
-    size: list[Pos]
+    size: list[Annotated[float, Field(gt=0.0, le=10.0)]]
     path: list[Waypoint] = Field(min_length=1)
-    rgba: tuple[float, float, float, float] = (0.85, 0.65, 0.55, 1.0)
+    rgba: tuple[Channel, Channel, Channel, Channel] = (0.85, 0.65, 0.55, 1.0)
 
     @model_validator(mode="after")
     def _check(self) -> ObstacleConfig:
@@ -294,11 +324,12 @@ class DepthNoise(Strict):
     and projector shadows); ``dropout``: probability of a missing pixel;
     ``shadows``: drop pixels the projector cannot see."""
 
-    axial: tuple[NonNeg, NonNeg, NonNeg] = (0.0012, 0.0019, 0.4)
-    lateral_px: NonNeg = 0.8
-    disparity_step: NonNeg = 0.125
-    focal_ir: Pos = 580.0
-    baseline: Pos = 0.075
+    axial: tuple[Annotated[float, Field(ge=0.0, le=1.0)], Annotated[float, Field(ge=0.0, le=1.0)],
+                 Annotated[float, Field(ge=0.0, le=10.0)]] = (0.0012, 0.0019, 0.4)
+    lateral_px: Annotated[float, Field(ge=0.0, le=100.0)] = 0.8
+    disparity_step: Annotated[float, Field(ge=0.0, le=100.0)] = 0.125
+    focal_ir: Annotated[float, Field(gt=0.0, le=1e4)] = 580.0
+    baseline: Annotated[float, Field(gt=0.0, le=1.0)] = 0.075
     dropout: float = Field(0.01, ge=0.0, lt=1.0)
     shadows: bool = True
 
@@ -314,10 +345,10 @@ class CameraConfig(Strict):
     height: int = Field(240, ge=8, le=1080)
     fovy_deg: float = Field(45.0, gt=1.0, lt=170.0)
     rate: float = Field(30.0, gt=0.0, le=500.0)
-    range: tuple[Pos, Pos] = (0.5, 4.0)
-    pos: Vec3 = (2.2, -1.6, 0.55)
-    look_at: Vec3 = (0.55, -0.45, 0.2)
-    up: Vec3 = (0.0, 0.0, 1.0)
+    range: tuple[Pos, Annotated[float, Field(gt=0.0, le=WORLD_EXTENT)]] = (0.5, 4.0)
+    pos: Point = (2.2, -1.6, 0.55)
+    look_at: Point = (0.55, -0.45, 0.2)
+    up: Point = (0.0, 0.0, 1.0)
     latency: NonNeg = 0.0
     noise: DepthNoise = Field(default_factory=DepthNoise)
     dropouts: Intervals = Field(default_factory=list)
@@ -327,12 +358,25 @@ class CameraConfig(Strict):
         if not self.range[1] > self.range[0]:
             raise ValueError(f"range must be [near, far] with far > near, got {self.range}")
         d = [b - a for a, b in zip(self.pos, self.look_at, strict=True)]
-        if math.sqrt(sum(x * x for x in d)) < 1e-6:
-            raise ValueError("look_at must differ from pos")
+        n = math.sqrt(sum(x * x for x in d))
+        if n < 1e-6:
+            raise FieldError("look_at must differ from pos", ("look_at",), list(self.look_at))
+        u = self.up
+        across = (d[1] * u[2] - d[2] * u[1], d[2] * u[0] - d[0] * u[2], d[0] * u[1] - d[1] * u[0])
+        # |d x up| = |d| |up| sin(angle): up must be a direction, away from d
+        if math.sqrt(sum(x * x for x in across)) < 1e-6 * n * math.sqrt(sum(x * x for x in u)) \
+                or not any(u):
+            raise FieldError(f"up must not be zero nor along the viewing direction (look_at - "
+                             f"pos = {[round(x, 6) for x in d]})", ("up",), list(self.up))
         return self
 
 
 # ------------------------------------------------------------------------- F/T sensor
+#: what a wrist F/T sensor can report at all (N, N m)
+Force = Annotated[float, Field(ge=-1e3, le=1e3)]
+Torque = Annotated[float, Field(ge=-100.0, le=100.0)]
+
+
 class FTSensorConfig(Strict):
     """The F/T sensor at the EE pad: ``rate`` (Hz); ``averaging`` (s): each
     sample is the mean of the wrench over the last ``averaging`` s before it,
@@ -347,11 +391,12 @@ class FTSensorConfig(Strict):
 
     rate: float = Field(50.0, gt=0.0, le=2000.0)
     averaging: NonNeg = 0.0
-    force_noise: NonNeg = 0.1
-    torque_noise: NonNeg = 0.005
-    force_bias: Vec3 | None = None
-    torque_bias: Vec3 | None = None
-    bias_range: tuple[NonNeg, NonNeg] = (0.5, 0.02)
+    force_noise: Annotated[float, Field(ge=0.0, le=100.0)] = 0.1
+    torque_noise: Annotated[float, Field(ge=0.0, le=10.0)] = 0.005
+    force_bias: tuple[Force, Force, Force] | None = None
+    torque_bias: tuple[Torque, Torque, Torque] | None = None
+    bias_range: tuple[Annotated[float, Field(ge=0.0, le=1e3)],
+                      Annotated[float, Field(ge=0.0, le=100.0)]] = (0.5, 0.02)
     dropouts: Intervals = Field(default_factory=list)
 
     @model_validator(mode="after")
@@ -370,7 +415,7 @@ class Scenario(Strict):
     description: str = ""
     duration: Pos = 10.0
     seed: Seed = 0
-    floor_z: float = -0.925
+    floor_z: Coord = -0.925
     robot: RobotSection = Field(default_factory=RobotSection)
     box: BoxConfig = Field(default_factory=BoxConfig)
     partner: PartnerConfig = Field(default_factory=PartnerConfig)

@@ -293,18 +293,23 @@ class Mjcf:
         try:
             return mujoco.MjModel.from_xml_string(xml)
         except ValueError as exc:
-            raise ModelRejected(str(exc)) from None
+            raise ModelRejected(str(exc), xml) from None
 
 
 class ModelRejected(ConfigError):
     """MuJoCo rejected a generated model: ``text`` is its message, ``names`` the
-    element names it quotes (``Element name 'box'``, ``unrecognized name 'stand'``),
-    ``in_option`` whether it is about ``<option>`` (the physics settings)."""
+    element names it quotes (``Element name 'box'``, ``unrecognized name 'stand'``)
+    or that stand on the line of ``xml`` it names, ``in_option`` whether it is
+    about ``<option>`` (the physics settings)."""
 
-    def __init__(self, text: str) -> None:
+    def __init__(self, text: str, xml: str = "") -> None:
         self.text = "; ".join(s.strip() for s in text.splitlines() if s.strip())
-        self.names = re.findall(r"name '([^']*)'", text)
-        self.in_option = " in option" in text
+        lines = xml.splitlines()
+        named = [lines[int(n) - 1].strip() for n in re.findall(r"line (\d+)", text)
+                 if 0 < int(n) <= len(lines)]
+        self.names = re.findall(r"name '([^']*)'", text) + [
+            m for line in named for m in re.findall(r' name="([^"]*)"', line)]
+        self.in_option = " in option" in text or any(x.startswith("<option") for x in named)
         super().__init__(f"MuJoCo rejected the generated model: {self.text}")
 
 
