@@ -65,3 +65,27 @@ def test_a_union_error_names_the_field_not_the_member() -> None:
         load_model(Example, {"w": -1.0}, file="c.yaml")
     assert info.value.field == "w" and info.value.value == -1.0
     assert "more error" not in str(info.value)   # the union's members are one place
+
+
+class Nested(Strict):
+    path: list[tuple[float, float]] = []
+    spans: list[list[float]] = []
+    opts: dict[str, float | int | bool] = {}
+    table: dict[str, list[float]] = {}
+
+
+@pytest.mark.parametrize("data, field", [({"path": [[0.0, 1.0], [2.0, True]]}, "path[1][1]"),
+                                         ({"spans": [[1.0], [False]]}, "spans[1][0]"),
+                                         ({"table": {"a": [1.0, True]}}, "table.a[1]")])
+def test_a_boolean_deep_in_lists_and_mappings_of_numbers_is_refused(data, field) -> None:
+    """``waypoints: [[0, true, 0]]`` was read as [0, 1.0, 0] (one level was checked)."""
+    with pytest.raises(ConfigError) as info:
+        load_model(Nested, data, file="c.yaml")
+    assert info.value.field == field and "expected a number, got a boolean" in str(info.value)
+
+
+def test_a_boolean_stays_where_the_schema_admits_one() -> None:
+    """``solver.settings: {verbose: true}`` (a mapping of numbers or booleans) was refused."""
+    n = load_model(Nested, {"opts": {"verbose": True, "eps": 1e-9, "iters": 3}})
+    assert n.opts == {"verbose": True, "eps": 1e-9, "iters": 3}
+    assert n.opts["verbose"] is True

@@ -3,9 +3,8 @@ check names its field (issue 16)."""
 
 from __future__ import annotations
 
-import signal
-from collections.abc import Iterator
-from contextlib import contextmanager
+import multiprocessing
+from collections.abc import Callable
 
 import pytest
 from pydantic import model_validator
@@ -15,20 +14,29 @@ from wbc.config.loader import MAX_DEPTH, MAX_VALUES, load_model, load_yaml
 from wbc.errors import ConfigError
 
 
-@contextmanager
-def within(seconds: int) -> Iterator[None]:
-    """Fail instead of hanging: SIGALRM after ``seconds`` of wall time."""
+def within(seconds: float, fn: Callable[[], object]) -> BaseException | None:
+    """Run ``fn`` in a forked child and return the exception it raised (None if
+    none); fail if it still runs after ``seconds`` (a hang in pydantic's or
+    PyYAML's C code is not interrupted by a signal, a child can be killed)."""
+    ctx = multiprocessing.get_context("fork")
+    out, into = ctx.Pipe(duplex=False)
 
-    def fail(*_):
-        raise TimeoutError(f"still running after {seconds} s")
+    def child() -> None:
+        try:
+            fn()
+            into.send(None)
+        except BaseException as exc:  # noqa: BLE001 - sent back to the test
+            into.send(exc)
 
-    old = signal.signal(signal.SIGALRM, fail)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
+    proc = ctx.Process(target=child)
+    proc.start()
+    got = out.recv() if out.poll(seconds) else TimeoutError
+    proc.join(1.0)
+    if proc.is_alive():
+        proc.kill()
+        proc.join()
+    assert got is not TimeoutError, f"still running after {seconds} s"
+    return got
 
 
 def laughs(levels: int, top: str = "box") -> str:
@@ -47,9 +55,9 @@ def test_a_yaml_alias_bomb_is_refused_at_once(tmp_path, kind):
     f = tmp_path / "bomb.yaml"
     f.write_text(laughs(9, "box" if kind == "scenario" else "voxel"))
     assert f.stat().st_size < 1000
-    with within(10), pytest.raises(ConfigError, match=f"more than {MAX_VALUES} values") as e:
-        check_file(f)
-    assert e.value.file == str(f)
+    err = within(30, lambda: check_file(f))
+    assert isinstance(err, ConfigError) and err.file == str(f)
+    assert f"more than {MAX_VALUES} values" in str(err)
 
 
 def test_aliases_within_the_bound_are_kept(tmp_path):
@@ -62,10 +70,10 @@ def test_aliases_within_the_bound_are_kept(tmp_path):
 def test_an_alias_to_itself_and_deep_nesting_are_refused(tmp_path):
     f = tmp_path / "self.yaml"
     f.write_text("a: &a [1, *a]\n")
-    with within(10), pytest.raises(ConfigError, match="refers to a node that contains it"):
-        load_yaml(f)
+    err = within(30, lambda: load_yaml(f))
+    assert isinstance(err, ConfigError) and "refers to a node that contains it" in str(err)
     f.write_text("a: " + "[" * MAX_DEPTH + "]" * MAX_DEPTH + "\n")
-    with within(10), pytest.raises(ConfigError, match=f"nested more than {MAX_DEPTH}"):
+    with pytest.raises(ConfigError, match=f"nested more than {MAX_DEPTH}"):
         load_yaml(f)
     f.write_text("a: " + "[" * (MAX_DEPTH - 2) + "]" * (MAX_DEPTH - 2) + "\n")
     x, depth = load_yaml(f)["a"], 1

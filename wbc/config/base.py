@@ -7,8 +7,9 @@ is validated by a pydantic model derived from :class:`Strict`:
 - numbers must be finite (``allow_inf_nan=False``): NaN and inf are refused
   with "Input should be a finite number", wherever they stand;
 - a boolean is not a number: ``dt: true`` is refused instead of read as 1.0
-  (pydantic's lax mode would coerce it), also inside lists and mappings of
-  numbers (one level deep: the items of a list or the values of a mapping).
+  (pydantic's lax mode would coerce it), also inside lists, tuples and
+  mappings of numbers at any depth (``waypoints: [[0, true, 0]]``), while a
+  field or item that admits a boolean keeps it (``settings: {verbose: true}``).
 
 A check that spans fields (``a < b``, a section that must cover another) is
 a validator of the schema that raises :class:`FieldError` naming the field to
@@ -84,15 +85,46 @@ class BooleanInput:
         return repr(self.value)
 
 
-def _mark_bools(value: Any) -> Any:
-    """``value`` with its booleans (itself, or the items of a list or mapping)
-    wrapped in :class:`BooleanInput`; ``value`` itself when it holds none."""
+def _members(annotation: Any) -> tuple[Any, ...]:
+    """The types a value of ``annotation`` may be: a union's members, else itself
+    (``Annotated`` unwrapped)."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _members(typing.get_args(annotation)[0])
+    if origin in (typing.Union, types.UnionType):
+        return tuple(m for a in typing.get_args(annotation) for m in _members(a))
+    return (annotation,)
+
+
+def _mark_bools(annotation: Any, value: Any) -> Any:
+    """``value`` with each boolean that stands where ``annotation`` wants a number
+    (and no boolean), at any depth of its lists, tuples and mappings, wrapped in
+    :class:`BooleanInput`; ``value`` itself when there is none.  Nested models
+    are left to their own validator."""
     if isinstance(value, bool):
-        return BooleanInput(value)
-    if isinstance(value, list) and any(isinstance(v, bool) for v in value):
-        return [BooleanInput(v) if isinstance(v, bool) else v for v in value]
-    if isinstance(value, dict) and any(isinstance(v, bool) for v in value.values()):
-        return {k: BooleanInput(v) if isinstance(v, bool) else v for k, v in value.items()}
+        numeric = _is_numeric(annotation) and not _admits_bool(annotation)
+        return BooleanInput(value) if numeric else value
+    if isinstance(value, (list, tuple)):
+        for m in _members(annotation):
+            origin, args = typing.get_origin(m), typing.get_args(m)
+            if origin in (list, set, frozenset) and args:
+                items = [args[0]] * len(value)
+            elif origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+                items = [args[0]] * len(value)
+            elif origin is tuple and len(args) == len(value):
+                items = list(args)
+            else:
+                continue
+            out = [_mark_bools(a, v) for a, v in zip(items, value, strict=True)]
+            return out if any(o is not v for o, v in zip(out, value, strict=True)) else value
+        return value
+    if isinstance(value, dict):
+        for m in _members(annotation):
+            if typing.get_origin(m) is dict and len(typing.get_args(m)) == 2:
+                vt = typing.get_args(m)[1]
+                out = {k: _mark_bools(vt, v) for k, v in value.items()}
+                return out if any(out[k] is not value[k] for k in value) else value
+        return value
     return value
 
 
@@ -109,10 +141,10 @@ class Strict(BaseModel):
         out = None
         for name, value in data.items():
             f = cls.model_fields.get(name)
-            if f is None or not isinstance(value, (bool, list, dict)):
+            if f is None or not isinstance(value, (bool, list, tuple, dict)):
                 continue
-            if _is_numeric(f.annotation) and not _admits_bool(f.annotation):
-                marked = _mark_bools(value)
+            if _is_numeric(f.annotation):
+                marked = _mark_bools(f.annotation, value)
                 if marked is not value:
                     out = dict(data) if out is None else out
                     out[name] = marked
