@@ -110,3 +110,14 @@ def test_check_names_frames_of_the_robot_it_is_told(tmp_path, capsys):
     assert e.value.file == str(missing)
     assert main(["check", "--robot", str(missing), str(f)]) == EXIT_BAD_INPUT
     assert str(missing) in capsys.readouterr().err
+
+
+def test_the_carry_loops_settings_are_one_more_kind(tmp_path):
+    """Adding a kind is one entry of KINDS: the carry loop's settings."""
+    f = tmp_path / "carry.yaml"
+    f.write_text("rate: 50.0\nintegrate: measured\n")
+    assert check_file(f) == "carry"
+    f.write_text("sag_gain: 5.0\ngrasp_gain: 2.0\n")
+    with pytest.raises(ConfigError) as e:
+        check_file(f)
+    assert (e.value.file, e.value.field, e.value.value) == (str(f), "grasp_gain", 2.0)

@@ -554,7 +554,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------- check
 def _check_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", metavar="FILE",
-                   help="stack, robot, scenario or perception YAML files to validate")
+                   help="stack, robot, scenario, perception or carry-settings YAML files "
+                        "to validate")
     p.add_argument("--robot", metavar="FILE", default=None,
                    help="robot description that perception configs name frames of "
                         "(default: robots/baxter.yaml)")
@@ -566,9 +567,9 @@ def _check_args(p: argparse.ArgumentParser) -> None:
          "them: task stacks (tasks/*.yaml, names checked against their robot), robot "
          "descriptions (robots/*.yaml), scenarios (scenarios/*.yaml: builds the world, which "
          "checks the robot file, the initial joints against its limits, the box placement "
-         "and the model MuJoCo compiles) and perception configs (tasks/perception.yaml: "
-         "frame names checked against --robot). Each file gets one line: ok and its kind, "
-         "or the error naming the field and the bad value.")
+         "and the model MuJoCo compiles), perception configs (tasks/perception.yaml: "
+         "frame names checked against --robot) and the carry loop's settings. Each file gets "
+         "one line: ok and its kind, or the error naming the field and the bad value.")
 @arguments(_check_args)
 def _cmd_check(args: argparse.Namespace) -> int:
     from wbc.config.check import check_file

@@ -7,7 +7,8 @@ corrupted or emptied.  Each case ends in a :class:`ConfigError` naming the
 file, a field that is in the file and the value that stands there, or in a
 valid load: a scenario whose world builds and steps with finite states, a
 perception config whose pipeline builds against the robot.  Never another
-exception, never a hang (a 10 s deadline per case).  Bounded numbers of
+exception, never a hang (under 10 s of CPU per case; a true hang, such as a
+YAML alias bomb's, is guarded in a child process in test_loader.py).  Bounded numbers of
 examples keep it fast.
 """
 
@@ -17,7 +18,9 @@ import copy
 import json
 import math
 import re
-from datetime import timedelta
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +36,22 @@ from wbc.config.perception import load_perception_config
 from wbc.config.scenario import load_scenario
 from wbc.errors import ConfigError
 
-#: each case within 10 s; the same examples every run (a CI run is reproducible)
-FUZZ = settings(deadline=timedelta(seconds=10), derandomize=True,
+#: the same examples every run (a CI run is reproducible); each case's time is
+#: checked as CPU time (:func:`within_10_s`), which another job on the machine
+#: does not stretch as it stretches wall time
+FUZZ = settings(deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+@contextmanager
+def within_10_s() -> Iterator[None]:
+    """The case took less than 10 s of this process's CPU time (also when it raised)."""
+    t0 = time.process_time()
+    try:
+        yield
+    finally:
+        spent = time.process_time() - t0
+        assert spent < 10.0, f"a case took {spent:.1f} s of CPU"
 
 
 def _full_scenario() -> dict[str, Any]:
@@ -163,7 +179,8 @@ def test_a_bad_number_in_a_scenario_is_named_or_loads(case, path, value):
     data = with_value(SCENARIO, path, value)
     case.write_text(yaml.safe_dump(data))
     try:
-        sc = load_scenario(case)
+        with within_10_s():
+            sc = load_scenario(case)
     except ConfigError as err:
         assert_names_file_field_value(err, case, data)
         return
@@ -181,12 +198,14 @@ def test_a_scenario_that_loads_builds_a_world_that_steps(case, path, value):
     data = with_value(SCENARIO, path, value)
     case.write_text(yaml.safe_dump(data))
     try:
-        world = World(case, camera=False)       # what wbc check builds, and a run
+        with within_10_s():
+            world = World(case, camera=False)   # what wbc check builds, and a run
     except ConfigError as err:
         assert_names_file_field_value(err, case, data)
         return
     try:
-        world.robot.clock.sleep_until(0.1)
+        with within_10_s():
+            world.robot.clock.sleep_until(0.1)
         js, ft = world.robot.joint_state(), world.robot.wrench()
         assert np.all(np.isfinite(world.data.qpos)) and np.all(np.isfinite(js.q))
         assert ft is None or np.all(np.isfinite(ft.force))
@@ -207,7 +226,8 @@ def test_a_bad_number_in_a_perception_config_is_named_or_builds(case, baxter_mod
     data = with_value(PERCEPTION, path, value)
     case.write_text(yaml.safe_dump(data))
     try:
-        perception = load_perception(case, baxter_model)
+        with within_10_s():
+            perception = load_perception(case, baxter_model)
     except ConfigError as err:
         assert_names_file_field_value(err, case, data)
         return
@@ -238,7 +258,8 @@ def test_a_truncated_file_is_refused_or_loads(case, kind, cut):
     raw = kind.read_bytes().replace(b"../robots", str(ROOT / "robots").encode())
     case.write_bytes(raw[:int(cut * len(raw))])
     try:
-        _load_as_kind(case, kind)
+        with within_10_s():
+            _load_as_kind(case, kind)
     except ConfigError as err:
         assert err.file == str(case) and str(case) in str(err)
 
@@ -253,7 +274,8 @@ def test_a_corrupted_file_is_refused_or_loads(case, kind, where, junk):
         raw[min(int(w * len(raw)), len(raw) - 1)] = junk[i % len(junk)]
     case.write_bytes(bytes(raw))
     try:
-        _load_as_kind(case, kind)
+        with within_10_s():
+            _load_as_kind(case, kind)
     except ConfigError as err:
         assert err.file == str(case) and str(case) in str(err)
 

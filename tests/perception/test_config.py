@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
+from wbc.config.perception import PerceptionConfig, load_perception_config
 from wbc.errors import ConfigError
-from wbc.perception.config import PerceptionConfig, load_perception_config
 from wbc.perception.pipeline import Perception
 
 from .conftest import CONFIG

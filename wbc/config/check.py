@@ -16,7 +16,8 @@ that way, so ``wbc check`` accepts exactly what a run accepts:
   frame names checked against the robot (``robot``, default
   :data:`DEFAULT_ROBOT`, the default scenario's);
 - a sweep (``experiments``): :func:`wbc.config.sweep.load_sweep`, every
-  variant validated as a scenario (no world built, no Ray started).
+  variant validated as a scenario (no world built, no Ray started);
+- the carry loop's settings (``sag_gain``): :func:`wbc.config.carry.load_carry_config`.
 
 Every error is a :class:`wbc.errors.ConfigError` naming file, field and value.
 """
@@ -62,6 +63,8 @@ KINDS: dict[str, Kind] = {
                        "wbc.perception.pipeline:load_perception", robot=True),
     # every variant validated as a scenario; no world built, no Ray started
     "sweep": Kind("experiments", "wbc.config.sweep:SweepConfig", "wbc.config.sweep:load_sweep"),
+    "carry": Kind("sag_gain", "wbc.config.carry:CarryConfig",
+                  "wbc.config.carry:load_carry_config"),
 }
 
 

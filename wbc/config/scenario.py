@@ -229,11 +229,13 @@ class BoxConfig(Strict):
 
 
 # ------------------------------------------------------------------- carry, partner
-class CarryConfig(Strict):
-    """The carry the partner knows about: at ``start_time`` (s, the "lift" cue)
-    the box is to travel by ``displacement`` (m, world frame, box centre) through
-    the optional ``waypoints`` (displacements from the start, m) in ``duration``
-    (s, at the nominal pace; a partner moves at their own pace)."""
+class CarryPlan(Strict):
+    """The scenario's ``carry``, the carry the partner knows about: at
+    ``start_time`` (s, the "lift" cue) the box is to travel by ``displacement``
+    (m, world frame, box centre) through the optional ``waypoints``
+    (displacements from the start, m) in ``duration`` (s, at the nominal pace; a
+    partner moves at their own pace).  (The carry loop's own settings are
+    :class:`wbc.config.carry.CarryConfig`.)"""
 
     start_time: NonNeg = 1.0
     duration: Pos = 6.0
@@ -419,7 +421,7 @@ class Scenario(Strict):
     robot: RobotSection = Field(default_factory=RobotSection)
     box: BoxConfig = Field(default_factory=BoxConfig)
     partner: PartnerConfig = Field(default_factory=PartnerConfig)
-    carry: CarryConfig = Field(default_factory=CarryConfig)
+    carry: CarryPlan = Field(default_factory=CarryPlan)
     obstacles: list[ObstacleConfig] = Field(default_factory=list)
     camera: CameraConfig = Field(default_factory=CameraConfig)
     ft_sensor: FTSensorConfig = Field(default_factory=FTSensorConfig)

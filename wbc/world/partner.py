@@ -71,7 +71,7 @@ from collections import deque
 
 import numpy as np
 
-from wbc.config.scenario import CarryConfig, PartnerConfig
+from wbc.config.scenario import CarryPlan, PartnerConfig
 from wbc.profiles import min_jerk, min_jerk_derivatives
 from wbc.world.carry_path import CarryPath, bow_vector
 from wbc.world.hands import PartnerFrame
@@ -86,7 +86,7 @@ class Partner:
     palms' centres are at +-it along the hands' y
     (:func:`wbc.world.hands.palm_spread`)."""
 
-    def __init__(self, person: Person, cfg: PartnerConfig, carry: CarryConfig,
+    def __init__(self, person: Person, cfg: PartnerConfig, carry: CarryPlan,
                  frame: PartnerFrame, box_mass: float, box_friction: float, gravity: float,
                  dt: float, seed: int, palm_spread: float = 0.0) -> None:
         self.p = person
