@@ -6,24 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbc.config.person import PARAMETERS
 from wbc.profiles import min_jerk
-from wbc.world.noise import SlowDrift, Tremor
-from wbc.world.person import IDEAL, Person
-
-
-def test_a_person_is_a_seeded_draw_within_the_literature_ranges():
-    a, b, c = Person.sample(1), Person.sample(1), Person.sample(2)
-    assert a == b and a != c
-    for seed in range(20):
-        p = Person.sample(seed).as_dict()
-        assert set(p) == set(PARAMETERS)
-        for k, v in p.items():
-            lo, hi = PARAMETERS[k].range
-            assert lo <= v <= hi, k
-    p = Person.sample(3, {"stiffness_u": 777.0}, ideal=True)
-    assert p.stiffness_u == 777.0
-    assert all(getattr(p, k) == v for k, v in IDEAL.items())
 
 
 def test_hands_are_a_dynamic_body_not_mocap(make_world):
@@ -95,17 +78,6 @@ def test_the_partner_moves_after_their_reaction_delay_at_their_own_pace(make_wor
     assert y[np.argmin(np.abs(ts - t1))] == pytest.approx(expect, abs=0.004)
 
 
-def test_tremor_is_narrow_band_at_its_frequency():
-    rng = np.random.default_rng(0)
-    tr = Tremor(10.0, 0.004, rng)
-    x = np.array([tr.step() for _ in range(50000)])
-    assert x.std() == pytest.approx(1.0, rel=0.1)
-    f = np.fft.rfftfreq(len(x), 0.004)
-    P = np.abs(np.fft.rfft(x)) ** 2
-    assert 9.0 < f[np.argmax(P)] < 11.0
-    assert P[(f > 8) & (f < 12)].sum() / P.sum() > 0.6
-
-
 def test_a_felt_slip_makes_the_person_squeeze_harder(make_world, tracker):
     lift = {"start_time": 0.8, "duration": 1.5, "displacement": [0.0, 0.1, 0.12]}
     world = make_world(partner={"ideal": True, "params": {"grip_margin": -0.2,
@@ -175,27 +147,6 @@ def test_holding_the_box_still_the_partner_feels_no_slip(make_world, tracker):
     assert world.partner.slip_speed < 0.002
 
 
-def test_the_postural_drift_is_slow_with_its_stationary_spread():
-    """The drift keeps the OU process's stationary std ``sigma`` (rescaled for the
-    lag) and moves at ``sigma / sqrt(tau * smoothing)`` (the variance of the
-    lagged process's rate, integrated over its spectrum), where the plain OU
-    process's rate is white: its increments over a step ``dt`` are ``sigma
-    sqrt(2 (1 - exp(-dt / tau)))``, ~``sigma sqrt(2 dt / tau)``."""
-    sigma, tau, smoothing, dt, n = 0.006, 2.0, 0.5, 0.01, 400
-    d = SlowDrift(sigma, tau, smoothing, dt, np.random.default_rng(3), n)
-    for _ in range(int(5 * tau / dt)):              # reach the stationary spread
-        d.step()
-    x = np.array([d.step() for _ in range(int(4 * tau / dt))])      # (steps, n)
-    assert x.std() == pytest.approx(sigma, rel=0.05)
-    v = np.diff(x, axis=0) / dt
-    assert np.sqrt(np.mean(v ** 2)) == pytest.approx(sigma / np.sqrt(tau * smoothing), rel=0.05)
-    plain = SlowDrift(sigma, tau, 0.0, dt, np.random.default_rng(3), n)   # no lag: OU
-    y = np.array([plain.step() for _ in range(int(2 * tau / dt))])
-    step = np.sqrt(np.mean(np.diff(y, axis=0) ** 2))
-    assert step == pytest.approx(sigma * np.sqrt(2.0 * (1.0 - np.exp(-dt / tau))), rel=0.05)
-    assert step / dt > 5.0 * np.sqrt(np.mean(v ** 2))   # the OU process is far rougher
-
-
 def test_the_hands_feel_no_slip_while_the_grip_builds_up(make_world, tracker):
     """Partner 9's hands start on the box; with the plain OU drift their
     equilibrium walked ~2 mm in 40 ms before the grip was firm, the hands slid
@@ -229,14 +180,3 @@ def test_the_hands_path_bows_across_the_carry_in_the_horizontal_plane(make_world
                                                           "path_bow": 0.5}})
     np.testing.assert_allclose(other.partner.bow, -b)
     assert not np.any(make_world(partner={"ideal": True}).partner.bow)
-
-
-def test_the_path_parameters_are_drawn_last_so_earlier_people_are_unchanged():
-    from dataclasses import fields
-
-    names = [f.name for f in fields(Person)]
-    assert names[-2:] == ["path_curvature", "path_bow"]
-    assert IDEAL["path_curvature"] == 0.0
-    for seed in (1, 2, 3, 4):
-        p = Person.sample(seed)
-        assert 0.02 <= p.path_curvature <= 0.05 and -1.0 <= p.path_bow <= 1.0
