@@ -14,7 +14,7 @@ A sweep runs experiments x partners x scenario variants::
     combine: grid                            # every combination (or zip: the i-th of each)
 
 Every variant field is checked against the scenario schema
-(:class:`wbc.world.scenario.Scenario`) and every combination is validated as a
+(:class:`wbc.config.scenario.Scenario`) and every combination is validated as a
 whole scenario before anything runs; an error names the sweep file, the field
 (``variants.box.mass[2]``) and the value.  Units are the scenario's (SI).
 """
@@ -35,6 +35,7 @@ from pydantic import BaseModel, Field, ValidationError, field_validator, model_v
 
 from wbc.config.base import Strict
 from wbc.config.loader import load_model, validation_to_config_error
+from wbc.config.scenario import Scenario, default_scenario_path, load_scenario, scenario_from_dict
 from wbc.errors import ConfigError
 
 EXPERIMENT_NAMES = Literal["position-only", "force-control", "interference", "generalize",
@@ -260,8 +261,6 @@ class Sweep:
 
 
 def _base_data(base: Path) -> dict:
-    from wbc.world.scenario import load_scenario
-
     sc = load_scenario(base)
     data = sc.model_dump(mode="json")
     data["robot"]["description"] = str(sc.robot_path())
@@ -310,8 +309,6 @@ def _show(values: dict[str, Any]) -> str:
 def load_sweep(path: str | Path) -> Sweep:
     """Read a sweep YAML, check its variant fields against the scenario schema
     and validate every variant's scenario; see the module docstring."""
-    from wbc.world.scenario import Scenario, default_scenario_path, scenario_from_dict
-
     path = Path(path)
     cfg = load_model(SweepConfig, path)
     base = default_scenario_path() if cfg.scenario is None else Path(cfg.scenario)
