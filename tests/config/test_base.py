@@ -89,3 +89,16 @@ def test_a_boolean_stays_where_the_schema_admits_one() -> None:
     n = load_model(Nested, {"opts": {"verbose": True, "eps": 1e-9, "iters": 3}})
     assert n.opts == {"verbose": True, "eps": 1e-9, "iters": 3}
     assert n.opts["verbose"] is True
+
+
+class Choice(Strict):
+    condim: Literal[1, 3, 4, 6] = 4
+    mode: Literal["a", "b"] | Literal[True] = "a"
+
+
+def test_a_boolean_is_not_a_literal_number() -> None:
+    """``condim: true`` matched ``Literal[1]`` (``True == 1``) and loaded as condim 1."""
+    with pytest.raises(ConfigError) as info:
+        load_model(Choice, {"condim": True}, file="c.yaml")
+    assert info.value.field == "condim" and info.value.value is True
+    assert load_model(Choice, {"condim": 3, "mode": True}).mode is True

@@ -46,11 +46,14 @@ def _admits_bool(annotation: Any) -> bool:
 
 
 def _is_numeric(annotation: Any) -> bool:
-    """True when ``annotation`` is a number, or a container of numbers."""
+    """True when ``annotation`` is a number, a Literal of numbers (``True == 1``
+    would match ``Literal[1]``), or a container of numbers."""
     if annotation in (int, float):
         return True
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
+    if origin is typing.Literal:
+        return any(isinstance(a, (int, float)) and not isinstance(a, bool) for a in args)
     if origin is typing.Annotated:
         return _is_numeric(args[0])
     if origin in (typing.Union, types.UnionType, list, tuple, dict, set, frozenset):
