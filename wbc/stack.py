@@ -103,7 +103,8 @@ class Command:
     ``q_dot`` joint velocities (``nv``; rad/s); ``q_target = q ⊕ q_dot dt`` the
     position command (A30; ``nq`` values); ``ok`` False when the tick fell back
     to holding position, with ``message`` saying why; ``beta`` the blend weight
-    used.
+    used; ``engine`` the engine that ran the tick (``"native"`` or ``"python"``,
+    :attr:`Stack.engine`).
     """
 
     q_dot: np.ndarray
@@ -112,6 +113,7 @@ class Command:
     ok: bool = True
     message: str = ""
     warnings: list[str] = field(default_factory=list)
+    engine: str = "python"
 
 
 class Stack:
@@ -135,7 +137,8 @@ class Stack:
     def __init__(self, robot: RobotModel, levels: Sequence[Sequence[LevelEntry]],
                  limits: Sequence[Limit] = (), solver: HierarchicalSolver | None = None,
                  dt: float = 0.01, names: Sequence[str] | None = None,
-                 blend: Blend | Task | str | Sequence[Task | str] | None = None) -> None:
+                 blend: Blend | Task | str | Sequence[Task | str] | None = None,
+                 engine: str = "auto") -> None:
         if not levels or any(len(lv) == 0 for lv in levels):
             raise ValueError("a stack needs at least one level, and no level may be empty")
         if not dt > 0:
@@ -165,8 +168,9 @@ class Stack:
         self._inf = np.full(n, np.inf)
         self._ninf = np.full(n, -np.inf)
         self._ctx = TickContext(self.dt, rank_tol=self.solver.rank_tol)
-        #: the compiled tick (``use_engine("native")``), or None: the Python one
+        #: the compiled tick (:mod:`wbc.native`), or None: the Python one
         self._native = None
+        self.use_engine(engine)
 
     def _resolve_blend(self, blend: Blend | Task | str | Sequence[Task | str] | None,
                        uses_beta: bool) -> Blend | None:
@@ -232,22 +236,55 @@ class Stack:
 
     @property
     def engine(self) -> str:
-        """``"python"`` (the reference) or ``"native"`` (:mod:`wbc.native`)."""
+        """The engine the ticks run on: ``"native"`` (:mod:`wbc.native`, the
+        default wherever it is built) or ``"python"`` (the reference)."""
         return "python" if self._native is None else "native"
 
     def use_engine(self, engine: str) -> None:
-        """Run the ticks in Python (``"python"``, the reference) or in the compiled
-        extension (``"native"``, :mod:`wbc.native`: the same command, one C++
-        call).  Raises :class:`wbc.native.NativeUnavailable` when the extension
-        is not built or the stack uses something it does not support."""
+        """Run the ticks in the compiled extension (``"native"``, :mod:`wbc.native`:
+        the same command, one C++ call), in Python (``"python"``, the reference),
+        or natively where possible (``"auto"``: the Python engine, with a warning
+        once per process and reason, when the extension is not built or the
+        stack holds a task or limit it has no twin of).  ``"native"`` raises
+        :class:`wbc.native.NativeUnavailable` in those cases.  Also rebuilds the
+        native engine from the tasks' and limits' current parameters."""
+        if engine not in ("auto", "native", "python"):
+            raise ValueError(f"engine must be 'auto', 'native' or 'python', got {engine!r}")
+        self._engine_choice = engine
+        self._native = None
+        self.__dict__.pop("solve", None)
         if engine == "python":
-            self._native = None
-        elif engine == "native":
-            from wbc.native import NativeEngine
+            return
+        from wbc.native import NativeEngine, NativeUnavailable, warn_fallback
 
+        try:
             self._native = NativeEngine(self)
+        except NativeUnavailable as exc:
+            if engine == "native":
+                raise
+            warn_fallback(str(exc))
+            return
+        # this stack's solve is the compiled tick itself (no Python frame between):
+        # the same signature and results as Stack.solve; it sets last_beta,
+        # last_pairs and _warnings, and calls _rebuild_and_solve when the stack's
+        # levels, limits or solver are no longer those it was built from
+        self.solve = self._native.solve_fast
+
+    def _rebuild_and_solve(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (),
+                           q_ref: np.ndarray | None = None) -> np.ndarray:
+        """The native engine rebuilt from the stack's current levels, limits and
+        solver (a limit appended, a level edited), then the tick."""
+        self.use_engine(self._engine_choice)
+        return self.solve(q, pairs, q_ref)
+
+    def update(self, q: np.ndarray) -> None:
+        """The kinematics at ``q`` (rad) in ``self.robot`` (``robot.update(q)``),
+        on this stack's engine: read the EE pose there, then :meth:`step` at the
+        same ``q``; the native tick reuses them (one forward kinematics a tick)."""
+        if self._native is not None:
+            self._native.update(q)
         else:
-            raise ValueError(f"engine must be 'python' or 'native', got {engine!r}")
+            self.robot.update(np.asarray(q, dtype=float))
 
     def set_posture_reference(self, q: np.ndarray) -> None:
         """Make ``q`` (the configuration, all controlled joints) the reference of
@@ -346,12 +383,8 @@ class Stack:
         Raises :class:`NoSolutionFound` when a level cannot be solved,
         ``ValueError`` on a bad ``q``.
         """
-        nat = self._native
-        if nat is not None:   # the compiled tick (wbc.native): same result, one call
-            try:
-                return nat.solve(q, pairs, q_ref)
-            finally:
-                self.last_beta, self.last_pairs, self._warnings = nat.beta, pairs, nat.warnings
+        if self._native is not None:   # (called on the class: the compiled tick)
+            return self._native.solve_fast(q, pairs, q_ref)
         if type(q) is not np.ndarray:
             q = np.asarray(q, dtype=float)
         if q.shape != (self.robot.nq,):
@@ -394,12 +427,12 @@ class Stack:
             for lim in self.limits:
                 lim.command_sent(np.zeros(self.robot.nv))
             return Command(np.zeros(self.robot.nv), hold.copy(), self.last_beta, ok=False,
-                           message=str(exc))
+                           message=str(exc), engine=self.engine)
         self._last_good_q = q.copy()
         for lim in self.limits:
             lim.command_sent(qd)
         return Command(qd, self.robot.integrate(base, qd * self.dt), self.last_beta,
-                       warnings=list(self._warnings))
+                       warnings=list(self._warnings), engine=self.engine)
 
     def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (), top: str = "pose",
                     obstacle: str | None = "repulsion", recovery: str | None = "posture"
@@ -528,16 +561,14 @@ def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
                                     cfg.solver.min_norm, **cfg.solver.settings)
     except (ValueError, TypeError) as exc:
         raise err(str(exc), "solver.backend", cfg.solver.backend) from None
-    stack = Stack(robot, levels, limits, solver, cfg.dt,
-                  [lv.name or f"level{i}" for i, lv in enumerate(cfg.levels)], blend)
-    if cfg.solver.engine != "python":
-        from wbc.native import NativeUnavailable
+    from wbc.native import NativeUnavailable
 
-        try:
-            stack.use_engine(cfg.solver.engine)
-        except NativeUnavailable as exc:
-            raise err(str(exc), "solver.engine", cfg.solver.engine) from None
-    return stack
+    try:
+        return Stack(robot, levels, limits, solver, cfg.dt,
+                     [lv.name or f"level{i}" for i, lv in enumerate(cfg.levels)], blend,
+                     engine=cfg.solver.engine)
+    except NativeUnavailable as exc:
+        raise err(str(exc), "solver.engine", cfg.solver.engine) from None
 
 
 def _blend(cfg: StackConfig, by_name: dict[str, Task],

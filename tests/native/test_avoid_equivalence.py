@@ -18,44 +18,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wbc.native.testing import pairs_for, qp_ran, random_case, tick_both, twins
-from wbc.robot.capsules import ClosestPair
+from wbc.native.testing import pairs_at, pairs_for, qp_ran, random_case, tick_both, twins
 
 TOL = 1e-9
-#: links rigidly attached to the EE: their points cannot move in the null space
-#: of the pose task (|J_o Z| ~ 1e-16, rank 0), so level 2 there solves an
-#: equation whose coefficient is rounding noise, regularised by ε = 1e-10: the
-#: answer carries ~noise/ε ~ 1e-7 of it, in either engine (test_rank_zero_pairs)
-EE_RIGID = ("right_wrist", "right_gripper_base_link")
 
 
 @pytest.fixture(scope="module")
 def stacks(request):
     return twins(request.config.rootpath / "tasks" / "avoid.yaml")
-
-
-def pairs_at(stack, q, distances, rng, rigid: bool = False) -> list[ClosestPair]:
-    """One pair per listed distance ``L`` (m), on distinct links at ``q``: the
-    robot point on a capsule surface, the obstacle ``L`` away along the surface
-    normal (each pair is what ``closest_pairs`` gives for that point alone).
-    ``rigid``: on the EE-rigid links only, else on the others."""
-    robot = stack.robot
-    robot.update(q)
-    caps = robot.capsules
-    A, B = caps.world_segments()
-    pool = [i for i, n in enumerate(caps.link_names) if (n in EE_RIGID) == rigid]
-    links = rng.permutation(pool)[:len(distances)]
-    out = []
-    for li, L in zip(links, distances, strict=False):
-        c = int(np.flatnonzero(caps.capsule_link == li)[0])
-        axis = B[c] - A[c]
-        d = rng.normal(size=3)
-        d -= d.dot(axis) * axis / max(axis.dot(axis), 1e-12)
-        d /= np.linalg.norm(d)
-        p_r = A[c] + rng.uniform(0.2, 0.8) * axis + caps.radius[c] * d
-        out.append(ClosestPair(caps.links[c], int(caps.frame_ids[c]), p_r, p_r + L * d,
-                               float(L), d))
-    return sorted(out, key=lambda p: p.distance)
 
 
 @pytest.mark.parametrize("regime", ["beta 0", "beta between", "beta 1", "mixed"])
@@ -93,7 +63,8 @@ def test_limits_inactive(stacks, regime, n_pairs):
 
 def test_rank_zero_pairs(stacks):
     """Pairs on EE-rigid links (rank 0 in the null space): the same command up
-    to the ε-amplified rounding noise described at EE_RIGID, never NaN."""
+    to the ε-amplified rounding noise described at wbc.native.testing.EE_RIGID,
+    never NaN."""
     a, b = stacks
     rng = np.random.default_rng(6)
     for _ in range(60):

@@ -84,7 +84,7 @@ def test_forced_modes_under_the_pose_task(stack_yaml, mode):
     a, b = twins(stack_yaml(AVOID_FORCED.format(mode=mode)))
     rows, worst = run(a, b, np.random.default_rng(13), outside=-0.15)
     assert rows == ({3} if mode == "3d" else {1})
-    assert worst < 1e-6, worst   # EE-rigid links: see test_avoid_equivalence.EE_RIGID
+    assert worst < 1e-6, worst   # EE-rigid links: see wbc.native.testing.EE_RIGID
 
 
 def test_links_filter(stack_yaml):

@@ -73,15 +73,28 @@ def _pose_err(M: pin.SE3, T: pin.SE3):
             float(np.linalg.norm(pin.log3(T.rotation.T @ M.rotation))))
 
 
-def _summary(name, times_ns, pos, rot, lag, extra):
+def _summary(name, times_ns, pos, rot, lag, extra, cpu_ns=None):
     k0 = int(round(TRANSIENT / DT))
     t_us = np.asarray(times_ns, dtype=float) / 1e3
+    cpu = {} if cpu_ns is None else cpu_figures(cpu_ns)
     return dict(name=name, times_us=t_us,
-                median_us=float(np.median(t_us)), p99_us=float(np.percentile(t_us, 99)),
+                median_us=float(np.median(t_us)), p99_us=float(np.percentile(t_us, 99)), **cpu,
                 pos_err=np.asarray(pos), rot_err=np.asarray(rot), lag_pos_err=np.asarray(lag),
                 max_pos_err=float(np.max(pos[k0:])), max_rot_err=float(np.max(rot[k0:])),
                 max_lag_pos_err=float(np.max(lag[k0:])),
                 final_pos_err=float(pos[-1]), final_rot_err=float(rot[-1]), **extra)
+
+
+def cpu_figures(cpu_ns, batch: int = 100) -> dict[str, float]:
+    """The ticks' thread CPU times (µs): ``cpu_median_us``, their median (the
+    time the scheduler gave other processes left out), and ``cpu_best_us``, the
+    median of the quietest ``batch`` consecutive ticks.  In a VM the host's steal
+    time counts as the guest thread's CPU time, so on a loaded machine only the
+    best batch approaches the idle machine's figure."""
+    c = np.asarray(cpu_ns, dtype=float) / 1e3
+    nb = max(1, len(c) // batch)
+    best = float(np.min(np.median(c[:nb * batch].reshape(nb, -1), axis=1)))
+    return {"cpu_median_us": float(np.median(c)), "cpu_best_us": best}
 
 
 # ----------------------------------------------------------------------- pink
@@ -103,9 +116,9 @@ def run_pink(n_ticks: int = 6000, warmup: int = WARMUP, solver: str = "daqp",
     T0 = configuration.get_transform_frame_to_world(EE)
     total = warmup + n_ticks
     Ts = targets(T0, total)
-    times, pos, rot, lag = [], [], [], []
+    times, cpu, pos, rot, lag = [], [], [], [], []
     solve_ik = pink.solve_ik
-    pc = time.perf_counter_ns
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
     gc.collect()
     if disable_gc:
         gc.disable()
@@ -113,13 +126,14 @@ def run_pink(n_ticks: int = 6000, warmup: int = WARMUP, solver: str = "daqp",
         for k in range(total):
             T = Ts[k]
             lag_k = _pose_err(configuration.data.oMf[fid], T)[0]
-            t0 = pc()
+            t0, c0 = pc(), tc()
             ee_task.set_target(T)
             v = solve_ik(configuration, tasks, DT, solver=solver)
             configuration.integrate_inplace(v, DT)
-            t1 = pc()
+            c1, t1 = tc(), pc()
             if k >= warmup:
                 times.append(t1 - t0)
+                cpu.append(c1 - c0)
             e = _pose_err(configuration.data.oMf[fid], T)
             pos.append(e[0])
             rot.append(e[1])
@@ -127,7 +141,7 @@ def run_pink(n_ticks: int = 6000, warmup: int = WARMUP, solver: str = "daqp",
     finally:
         gc.enable()
     return _summary(f"pink {pink.__version__} ({solver})", times, np.array(pos), np.array(rot),
-                    np.array(lag), dict(q_final=configuration.q.copy()))
+                    np.array(lag), dict(q_final=configuration.q.copy()), cpu)
 
 
 # ---------------------------------------------------------------------- placo
@@ -183,8 +197,8 @@ def run_placo(n_ticks: int = 6000, warmup: int = WARMUP, mode: str = "fixed",
     total = warmup + n_ticks
     Hs = [T.homogeneous for T in targets(T0, total)]
     Ts = targets(T0, total)
-    times, pos, rot, lag = [], [], [], []
-    pc = time.perf_counter_ns
+    times, cpu, pos, rot, lag = [], [], [], [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
     gc.collect()
     if disable_gc:
         gc.disable()
@@ -192,13 +206,14 @@ def run_placo(n_ticks: int = 6000, warmup: int = WARMUP, mode: str = "fixed",
         for k in range(total):
             H = Hs[k]
             lag_k = _pose_err(pin.SE3(robot.get_T_world_frame(EE)), Ts[k])[0]
-            t0 = pc()
+            t0, c0 = pc(), tc()
             frame_task.T_world_frame = H
             solver.solve(True)
             robot.update_kinematics()
-            t1 = pc()
+            c1, t1 = tc(), pc()
             if k >= warmup:
                 times.append(t1 - t0)
+                cpu.append(c1 - c0)
             e = _pose_err(pin.SE3(robot.get_T_world_frame(EE)), Ts[k])
             pos.append(e[0])
             rot.append(e[1])
@@ -209,4 +224,4 @@ def run_placo(n_ticks: int = 6000, warmup: int = WARMUP, mode: str = "fixed",
     name = f"placo {importlib.metadata.version('placo')} (mode={mode}, nv={robot.model.nv})"
     return _summary(name,
                     times, np.array(pos), np.array(rot), np.array(lag),
-                    dict(q_final=q, n_variables=solver.problem.n_variables))
+                    dict(q_final=q, n_variables=solver.problem.n_variables), cpu)

@@ -16,14 +16,25 @@ placo's ticks contain):
    obstacle points) is timed apart as ``distance_us``.
 
 Engines: every wbc case runs twice, on the compiled tick (``native``,
-:mod:`wbc.native`; the JSON keys ``wbc_basic``, ``wbc_paper_1pt``,
+:mod:`wbc.native`, the default; the JSON keys ``wbc_basic``, ``wbc_paper_1pt``,
 ``wbc_paper_8pt``) and on the Python reference (``wbc_python_*``), same
 problem, same tick.  ``wbc_points_*`` is the fully native tick from the
 obstacle points (``NativeEngine.solve_points``: the closest-pair query inside,
 no pair objects in Python), to compare with ``median_us + distance_us``.
+``wbc_rollout_basic`` is case 1 with the loop kept in C++
+(``NativeEngine.rollout``: the targets handed over as one array, every tick's
+target update, solve and integration inside one call), timed per tick as the
+call's duration over its ticks, in batches of 100 ticks.
+
+The targets of issue 15 are printed as ratios: the basic tick against placo's,
+the paper's stack with one point against 1.5 x placo's basic tick, and every
+native case's p99 against 2 x its median.
 
 Figures are medians and 99th percentiles over the timed ticks (µs), after
-warm-up, with the garbage collector paused in the timed loop.  This is a
+warm-up, with the garbage collector paused in the timed loop; beside them the
+ticks' thread CPU time (``cpu``: its median, ``best``: the median of the quietest
+100 consecutive ticks, :func:`wbc.bench.peers.cpu_figures`), so that a loaded
+machine's figures stay comparable; the ratios are given on the three clocks.  This is a
 benchmark: it prints figures and asserts nothing.
 """
 
@@ -41,9 +52,12 @@ from wbc.bench import peers
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _stats(ns: list[int]) -> dict[str, float]:
+def _stats(ns: list[int], cpu_ns: list[int] | None = None) -> dict[str, float]:
     t = np.asarray(ns, dtype=float) / 1e3
-    return {"median_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99))}
+    out = {"median_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99))}
+    if cpu_ns is not None:
+        out.update(peers.cpu_figures(cpu_ns))
+    return out
 
 
 def _circle(T0: pin.SE3, k: int, dt: float) -> tuple[pin.SE3, np.ndarray]:
@@ -55,6 +69,63 @@ def _circle(T0: pin.SE3, k: int, dt: float) -> tuple[pin.SE3, np.ndarray]:
 
 
 def run_wbc_basic(n_ticks: int, warmup: int = peers.WARMUP, engine: str = "native") -> dict:
+    stack, pose, q = _basic_stack(engine)
+    robot, dt = stack.robot, stack.dt
+    T0 = pin.SE3(robot.ee_pose())
+    Ts = peers.targets(T0, warmup + n_ticks)
+    times, cpu, pos = [], [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
+    gc.collect()
+    gc.disable()
+    try:
+        for k, T in enumerate(Ts):
+            t0, c0 = pc(), tc()
+            pose.set_target(T)
+            q = q + stack.solve(q) * dt
+            c1, t1 = tc(), pc()
+            if k >= warmup:
+                times.append(t1 - t0)
+                cpu.append(c1 - c0)
+                robot.update(q)
+                pos.append(float(np.linalg.norm(robot.ee_pose().translation - T.translation)))
+    finally:
+        gc.enable()
+    k0 = max(0, int(round(peers.TRANSIENT / dt)) - warmup)
+    return {**_stats(times, cpu), "max_pos_err_m": float(max(pos[k0:])), "q_final": q}
+
+
+def run_wbc_rollout(n_ticks: int, warmup: int = peers.WARMUP, batch: int = 100) -> dict:
+    """Case 1 with the loop in C++: ``NativeEngine.rollout`` over batches of
+    ``batch`` ticks (the same targets, the same stack); per-tick figures are each
+    batch's duration over its ticks."""
+    stack, pose, q = _basic_stack("native")
+    robot = stack.robot
+    T0 = pin.SE3(robot.ee_pose())
+    Ts = np.array([T.homogeneous for T in peers.targets(T0, warmup + n_ticks)])
+    nat = stack._native
+    q = nat.rollout(q, Ts[:warmup])[0][-1]
+    times, cpu = [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(warmup, warmup + n_ticks, batch):
+            t0, c0 = pc(), tc()
+            Q, _, ok = nat.rollout(q, Ts[k:k + batch])
+            c1, t1 = tc(), pc()
+            q = Q[-1]
+            times.extend([(t1 - t0) / len(ok)] * len(ok))
+            cpu.extend([(c1 - c0) / len(ok)] * len(ok))
+    finally:
+        gc.enable()
+    robot.update(q)
+    err = float(np.linalg.norm(robot.ee_pose().translation - peers.targets(
+        T0, warmup + n_ticks)[-1].translation))
+    return {**_stats(times, cpu), "final_pos_err_m": err, "q_final": q}
+
+
+def _basic_stack(engine: str):
+    """Case 1's stack at the bench's start posture: (stack, its pose task, q)."""
     from wbc.limits import JointPositionLimit, JointVelocityLimit
     from wbc.qp import HierarchicalSolver
     from wbc.robot import load_robot
@@ -69,28 +140,8 @@ def run_wbc_basic(n_ticks: int, warmup: int = peers.WARMUP, engine: str = "nativ
     posture = PostureTask(robot, robot.joint_names, gain=1.0 / dt, reference=q.copy())
     stack = Stack(robot, [[WeightedTask(pose), WeightedTask(posture, peers.POSTURE_COST ** 2)]],
                   [JointPositionLimit(robot), JointVelocityLimit(robot)],
-                  HierarchicalSolver(robot.nv), dt)
-    stack.use_engine(engine)
-    T0 = pin.SE3(robot.ee_pose())
-    Ts = peers.targets(T0, warmup + n_ticks)
-    times, pos = [], []
-    pc = time.perf_counter_ns
-    gc.collect()
-    gc.disable()
-    try:
-        for k, T in enumerate(Ts):
-            t0 = pc()
-            pose.set_target(T)
-            q = q + stack.solve(q) * dt
-            t1 = pc()
-            if k >= warmup:
-                times.append(t1 - t0)
-                robot.update(q)
-                pos.append(float(np.linalg.norm(robot.ee_pose().translation - T.translation)))
-    finally:
-        gc.enable()
-    k0 = max(0, int(round(peers.TRANSIENT / dt)) - warmup)
-    return {**_stats(times), "max_pos_err_m": float(max(pos[k0:])), "q_final": q}
+                  HierarchicalSolver(robot.nv), dt, engine=engine)
+    return stack, pose, q
 
 
 def _obstacles(robot, n_points: int) -> np.ndarray:
@@ -116,6 +167,8 @@ def _paper_setup(engine: str, n_points: int):
 
     stack = load_stack(ROOT / "tasks" / "avoid.yaml")
     stack.use_engine(engine)
+    if stack.engine != engine:
+        raise RuntimeError(f"the {engine} engine is not available here")
     robot = stack.robot
     robot.update(peers.Q0.copy())
     return stack, pin.SE3(robot.ee_pose()), _obstacles(robot, n_points)
@@ -132,8 +185,8 @@ def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP,
     dt = stack.dt
     q = peers.Q0.copy()
     L_max = stack.repulsion.L_max
-    times, dist_times, n_active = [], [], []
-    pc = time.perf_counter_ns
+    times, cpu, dist_times, n_active = [], [], [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
     gc.collect()
     gc.disable()
     try:
@@ -141,27 +194,29 @@ def run_wbc_paper(n_points: int, n_ticks: int, warmup: int = peers.WARMUP,
             T, v = _circle(T0, k, dt)
             if points:
                 t0 = t1 = pc()
+                c1 = tc()
                 stack.pose.set_target(T, v)
                 q = q + native.solve_points(q, obstacles, max_distance=L_max,
                                             max_pairs=n_points) * dt
-                t2 = pc()
+                c2, t2 = tc(), pc()
                 n = n_points
             else:
                 robot.update(q)
                 t0 = pc()
                 pairs = robot.capsules.closest_pairs(obstacles, max_distance=L_max)[:n_points]
-                t1 = pc()
+                t1, c1 = pc(), tc()
                 stack.pose.set_target(T, v)
                 q = q + stack.solve(q, pairs) * dt
-                t2 = pc()
+                c2, t2 = tc(), pc()
                 n = len(pairs)
             if k >= warmup:
                 dist_times.append(t1 - t0)
                 times.append(t2 - t1)
+                cpu.append(c2 - c1)
                 n_active.append(n)
     finally:
         gc.enable()
-    return {**_stats(times), "distance_us": _stats(dist_times)["median_us"],
+    return {**_stats(times, cpu), "distance_us": _stats(dist_times)["median_us"],
             "active_points_mean": float(np.mean(n_active)), "q_final": q}
 
 
@@ -207,17 +262,19 @@ def breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict[str, f
 
 def native_breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict[str, float]:
     """Where a native paper-stack tick goes (median µs): the Python side
-    (``pose.set_target``; the call, its arguments and the engine reading the
-    task objects) and, inside the C++ call, kinematics, β + limits, task rows
-    and the levels' solve (the engine's own clock)."""
+    (``pose.set_target``; the call and its arguments, the pairs read, the
+    results reported) and, inside the C++ call, kinematics, reading the task
+    objects + β + limits, task rows and the levels' solve (the engine's own
+    clock, :meth:`NativeEngine.profile`)."""
     stack, T0, obstacles = _paper_setup("native", n_points)
     native = stack._native
+    native.profile()
     eng = native._eng
     robot = stack.robot
     q = peers.Q0.copy()
     pc = time.perf_counter_ns
-    names = ("pose.set_target", "call, arguments + task sync", "kinematics",
-             "beta + limits", "task rows", "QP levels")
+    names = ("pose.set_target", "call and arguments", "kinematics",
+             "task sync + beta + limits", "task rows", "QP levels")
     acc: dict[str, list[float]] = {k: [] for k in names}
     gc.disable()
     try:
@@ -241,15 +298,22 @@ def native_breakdown(n_ticks: int, n_points: int = 1, warmup: int = 100) -> dict
     return {k: float(np.median(v)) for k, v in acc.items()}
 
 
+def _row(name: str, r: dict, notes: str = "") -> str:
+    return (f"{name:22s} {r['median_us']:8.1f} {r['p99_us']:8.1f} {r['cpu_median_us']:8.1f} "
+            f"{r['cpu_best_us']:8.1f}   {notes}").rstrip()
+
+
 def run(quick: bool = False) -> dict:
     n = 500 if quick else 5000
     out: dict = {}
     wb = run_wbc_basic(n, engine="native")
+    pl = peers.run_placo(n)
+    wr = run_wbc_rollout(n)
     wbp = run_wbc_basic(n, engine="python")
     pk = peers.run_pink(n)
-    pl = peers.run_placo(n)
-    keep = ("median_us", "p99_us")
+    keep = ("median_us", "p99_us", "cpu_median_us", "cpu_best_us")
     out["wbc_basic"] = {k: wb[k] for k in keep}
+    out["wbc_rollout_basic"] = {k: wr[k] for k in keep}
     out["wbc_python_basic"] = {k: wbp[k] for k in keep}
     out["pink_basic"] = {k: pk[k] for k in keep}
     out["placo_basic"] = {k: pl[k] for k in keep}
@@ -266,29 +330,43 @@ def run(quick: bool = False) -> dict:
     agree = float(np.max(np.abs(wb["q_final"] - pk["q_final"])))
     agree_py = float(np.max(np.abs(wb["q_final"] - wbp["q_final"])))
     print(f"tick benchmark ({n} timed ticks each; µs per tick; proxsuite build {build_name()}; "
-          "wbc = the native engine, wbc_python = the Python reference)")
-    print(f"{'case':22s} {'median':>8s} {'p99':>8s}   notes")
-    print(f"{'wbc_basic':22s} {wb['median_us']:8.1f} {wb['p99_us']:8.1f}   max EE error "
-          f"{wb['max_pos_err_m'] * 1e3:.4f} mm after {peers.TRANSIENT} s; "
-          f"python/native {wbp['median_us'] / wb['median_us']:.1f}x")
-    print(f"{'wbc_python_basic':22s} {wbp['median_us']:8.1f} {wbp['p99_us']:8.1f}   "
-          f"final q differs from native by {agree_py:.1e} rad")
-    print(f"{'pink_basic':22s} {pk['median_us']:8.1f} {pk['p99_us']:8.1f}   "
-          f"pink/wbc {pk['median_us'] / wb['median_us']:.1f}x  "
-          f"(final q differ by {agree:.1e} rad)")
-    print(f"{'placo_basic':22s} {pl['median_us']:8.1f} {pl['p99_us']:8.1f}   "
-          f"wbc/placo {wb['median_us'] / pl['median_us']:.1f}x")
+          "wbc = the native engine, wbc_python = the Python reference; cpu: the ticks' "
+          "median thread CPU time, best: that of the quietest 100 ticks)")
+    print(f"{'case':22s} {'median':>8s} {'p99':>8s} {'cpu':>8s} {'best':>8s}   notes")
+    print(_row("wbc_basic", wb, f"max EE error {wb['max_pos_err_m'] * 1e3:.4f} mm after "
+               f"{peers.TRANSIENT} s; python/native {wbp['median_us'] / wb['median_us']:.1f}x"))
+    print(_row("wbc_python_basic", wbp, f"final q differs from native by {agree_py:.1e} rad"))
+    print(_row("pink_basic", pk, f"pink/wbc {pk['median_us'] / wb['median_us']:.1f}x  "
+               f"(final q differ by {agree:.1e} rad)"))
+    print(_row("placo_basic", pl, f"wbc/placo {wb['median_us'] / pl['median_us']:.2f}x"))
+    print(_row("wbc_rollout_basic", wr, "the loop in C++ (NativeEngine.rollout); final EE "
+               f"error {wr['final_pos_err_m'] * 1e3:.4f} mm; rollout/placo "
+               f"{wr['median_us'] / pl['median_us']:.2f}x"))
     for pts in (1, 8):
         r, rp = paper[f"wbc_paper_{pts}pt"], paper[f"wbc_python_paper_{pts}pt"]
         rq = paper[f"wbc_points_{pts}pt"]
-        print(f"{f'wbc_paper_{pts}pt':22s} {r['median_us']:8.1f} {r['p99_us']:8.1f}   "
-              f"closest pairs {r['distance_us']:.1f} µs apart; "
-              f"{r['active_points_mean']:.1f} active points; "
-              f"python/native {rp['median_us'] / r['median_us']:.1f}x")
-        print(f"{f'wbc_python_paper_{pts}pt':22s} {rp['median_us']:8.1f} {rp['p99_us']:8.1f}")
-        print(f"{f'wbc_points_{pts}pt':22s} {rq['median_us']:8.1f} {rq['p99_us']:8.1f}   "
-              f"closest pairs inside (vs {r['median_us'] + r['distance_us']:.1f} µs "
-              "for pairs + tick)")
+        print(_row(f"wbc_paper_{pts}pt", r, f"closest pairs {r['distance_us']:.1f} µs apart; "
+                   f"{r['active_points_mean']:.1f} active points; "
+                   f"python/native {rp['median_us'] / r['median_us']:.1f}x"))
+        print(_row(f"wbc_python_paper_{pts}pt", rp))
+        print(_row(f"wbc_points_{pts}pt", rq, "closest pairs inside (vs "
+                   f"{r['median_us'] + r['distance_us']:.1f} µs for pairs + tick)"))
+    p1 = paper["wbc_paper_1pt"]
+    ratios = {}
+    for clock, key in (("", "median_us"), ("cpu ", "cpu_median_us"), ("best ", "cpu_best_us")):
+        ratios[f"{clock}basic/placo"] = wb[key] / pl[key]
+        ratios[f"{clock}paper_1pt/placo_basic"] = p1[key] / pl[key]
+    ratios.update({f"{k}_p99/median": r["p99_us"] / r["median_us"] for k, r in
+                   (("wbc_basic", wb), ("wbc_rollout_basic", wr),
+                    *((k, paper[k]) for k in paper if not k.startswith("wbc_python")))})
+    out["ratios"] = ratios
+    print("issue 15's targets: basic/placo {:.2f} (cpu {:.2f}, best {:.2f}; <= 1); paper 1pt / "
+          "placo basic {:.2f} (cpu {:.2f}, best {:.2f}; <= 1.5); p99/median {} (each <= 2)".format(
+              ratios["basic/placo"], ratios["cpu basic/placo"], ratios["best basic/placo"],
+              ratios["paper_1pt/placo_basic"], ratios["cpu paper_1pt/placo_basic"],
+              ratios["best paper_1pt/placo_basic"],
+              ", ".join(f"{k.removesuffix('_p99/median')} {v:.2f}" for k, v in ratios.items()
+                        if k.endswith("p99/median"))))
     bd = breakdown(n // 2)
     out["paper_1pt_breakdown_us"] = bd
     print("where a Python paper-stack tick (1 point) goes, median µs: "

@@ -113,13 +113,15 @@ PROXSUITE_SETTINGS = ("eps_abs", "eps_rel", "max_iter")
 
 class SolverConfig(Strict):
     """``backend``: ``proxsuite`` or a qpsolvers solver name (``osqp``, ``daqp``, ...).
-    ``engine``: ``python`` (the reference) or ``native`` (the compiled tick of
-    :mod:`wbc.native`: the same command in one C++ call; proxsuite only).
+    ``engine``: ``auto`` (the default: the compiled tick of :mod:`wbc.native`,
+    the same command in one C++ call, wherever it is built and covers the
+    stack; else the Python engine, with a warning), ``native`` (the compiled
+    tick or an error) or ``python`` (the reference).
     ``settings``: the backend's (proxsuite: ``eps_abs``, ``eps_rel``,
     ``max_iter``; a qpsolvers solver: its keyword arguments)."""
 
     backend: str = "proxsuite"
-    engine: Literal["python", "native"] = "python"
+    engine: Literal["auto", "native", "python"] = "auto"
     regularization: Annotated[float, Field(gt=0.0)] = 1e-10
     min_norm: Literal["auto", "always", "never"] = "auto"
     settings: dict[str, float | int | bool] = Field(default_factory=dict)

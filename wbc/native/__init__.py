@@ -1,31 +1,47 @@
 """wbc's compiled tick: the whole of :meth:`wbc.stack.Stack.solve` in C++.
 
 The Python stack (:mod:`wbc.stack`, :mod:`wbc.tasks`, :mod:`wbc.limits`,
-:mod:`wbc.qp`) is the reference and the default.  :class:`NativeEngine` runs
-the same tick in one call of a small C++ extension (``src/engine.cpp``):
-pinocchio's C++ API for the kinematics (``computeJointJacobians`` +
-``updateFramePlacements``, ``log6``/``Jlog6``, frame Jacobians), the task rows
-of (A17-A23), β (A29), the joint limits and the strict-priority solve of
-:mod:`wbc.qp.hierarchy` with proxsuite's C++ dense API (QPs created once per
-level and structure, updated and warm-started every tick).  It agrees with the
-Python tick to rounding (``tests/native``).
+:mod:`wbc.qp`) is the reference.  :class:`NativeEngine` runs the same tick in
+one call of a small C++ extension (``src/``): pinocchio's C++ API for the
+kinematics, in the stack's own ``pin.Model`` / ``pin.Data`` (``stack.robot``
+stays current); β (A29); every built-in task (pose A17-A18, repulsion
+A19-A21, posture A22-A23; ``src/tasks.hpp``) and limit (joint position,
+velocity, acceleration with braking, the collision damper; ``src/limits.hpp``);
+the strict-priority solve of :mod:`wbc.qp.hierarchy` (``src/hierarchy.hpp``)
+with proxsuite's C++ dense API, or the stack's own qpsolvers backend (osqp,
+daqp, ...) called back in Python level by level.  It agrees with the Python
+tick to rounding (``tests/native``).
 
-Select it with ``solver: {engine: native}`` in a stack YAML, or
-``stack.use_engine("native")``.  What it supports: pose, posture and
-repulsion tasks (any levels and weights, ``beta`` / ``1 - beta``), joint
-position and velocity limits, the ``proxsuite`` backend.  Not supported (a
-clear error when selected): the collision damper and the qpsolvers backends.
+It is the default wherever the extension is built: ``solver: {engine: auto}``
+(the default) runs it, and the Python engine when the extension is missing or
+the stack holds a task or limit it has no twin of (a warning, once per process
+and reason, says which); ``engine: native`` insists (a ``ConfigError`` when it
+cannot), ``engine: python`` selects the reference.  ``stack.engine`` and every
+``Command.engine`` say which ran.
 
-Differences from the Python engine a caller can see:
+What a caller can see of it:
 
-* ``stack.robot`` (the Python pinocchio model) is not updated by a native
-  tick; the engine keeps its own copy of the model (handed over once with
-  ``pin.Model.saveToString``).
-* The task objects stay the interface: ``pose.set_target`` / ``set_offset``
-  and the posture ``reference`` (reassigned or edited in place) are read every
-  tick.  Gains, thresholds and limits are read when the engine is built (call
-  ``stack.use_engine("native")`` again after changing them).
-* ``stack.solver.info`` and ``RepulsionTask.last`` are not filled.
+* ``stack.robot`` is current after a native tick (the kinematics are computed
+  in its ``pin.Data``: the joints' placements and Jacobians, and the frames
+  the tick reads: the EE's, the capsules', the tasks'); ``stack.update(q)``
+  computes them without a tick and places every frame (``robot.update(q)``),
+  and the tick right after at the same ``q`` reuses them (one forward
+  kinematics for a loop that reads the EE pose, then steps).
+* The task and limit objects stay the interface, read before every tick:
+  ``PoseTask.target`` (after ``set_target``; on the first tick without one, the
+  current EE pose becomes it, as in Python), its ``offset``, ``target_velocity``,
+  ``gain`` and ``row_weight`` arrays, ``PostureTask.reference`` and ``gain``
+  (reassigned or edited in place), ``JointAccelerationLimit.previous`` (its
+  ``relaxed`` and ``warnings`` are written back).  A stack whose levels,
+  limits or solver are no longer the objects it was built from (a limit
+  appended, a level edited) is rebuilt before its next tick.  Everything else
+  (frames, joints, thresholds, limits' ranges, the weights in a level) is read
+  when the engine is built: call ``stack.use_engine("native")`` again after
+  changing it.
+* ``stack.solve`` is the compiled tick itself (an instance attribute: no
+  Python frame in between).
+* ``stack.solver.info`` and ``RepulsionTask.last`` are not filled
+  (``stack._native.skipped`` is, and ``.timings`` with ``.profile()``).
 
 The extension is built by ``./dev`` (``python wbc/native/build.py``) against
 the venv's own pin 3.8.0; :func:`available` says whether it is importable.
@@ -33,13 +49,16 @@ the venv's own pin 3.8.0; :func:`available` says whether it is importable.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio  # noqa: F401 - loads libpinocchio before the extension does
+import pinocchio  # noqa: F401 - loads libpinocchio and boost.python before the extension
 
 if TYPE_CHECKING:
+    import pinocchio as pin
+
     from wbc.robot.capsules import ClosestPair
     from wbc.stack import Stack
 
@@ -49,6 +68,8 @@ try:
 except ImportError as exc:  # not built (or built against another environment)
     _ext = None
     _IMPORT_ERROR = str(exc)
+
+log = logging.getLogger("wbc.native")
 
 
 class NativeUnavailable(RuntimeError):
@@ -75,23 +96,31 @@ def unavailable_reason() -> str:
            "(./dev does this)"
 
 
+_warned: set[str] = set()
+
+
+def warn_fallback(reason: str) -> None:
+    """Log, once per process and reason, that a stack runs on the Python engine."""
+    if reason not in _warned:
+        _warned.add(reason)
+        log.warning("wbc runs the Python engine (the reference, ~10x slower): %s", reason)
+
+
 _WEIGHT_KIND = {"beta": 1, "1 - beta": 2}
 
 
 def _add_pose(ne: NativeEngine, eng, t, kind: int, value: float, links: list[str]) -> str:
     if t.axes != "local" or t.rows is not None:
         return "a pose task compiles with local axes and no mask only"
-    i = eng.add_pose(int(t.frame_id), np.asarray(t.gain, float), t.row_weight, kind, value)
-    eng.watch_pose(i, t)
+    i = eng.add_pose(int(t.frame_id), t, kind, value)
     ne._poses.append((i, t))
     return ""
 
 
 def _add_posture(ne: NativeEngine, eng, t, kind: int, value: float, links: list[str]) -> str:
-    ref = np.ascontiguousarray(t.reference, dtype=float)
-    i = eng.add_posture([int(j) for j in t.index], np.asarray(t.gain, float), ref, kind, value)
-    eng.watch_posture(i, t)
-    ne._postures.append((i, t))
+    if not t._plain:
+        return "a posture task compiles on 1-DOF joints only"
+    eng.add_posture([int(j) for j in t.index], t, kind, value)
     return ""
 
 
@@ -108,45 +137,23 @@ _TASK_HOOKS = {"pose": _add_pose, "posture": _add_posture, "repulsion": _add_rep
 class NativeEngine:
     """The compiled tick of one :class:`~wbc.stack.Stack` (see the module docstring).
 
-    Built from the stack's own task, limit and solver objects; ``solve`` has
-    the signature and the results of :meth:`Stack.solve`.
+    Built from the stack's own robot, task, limit and solver objects; ``solve``
+    has the signature and the results of :meth:`Stack.solve`.
     """
 
     def __init__(self, stack: Stack) -> None:
         if _ext is None:
             raise NativeUnavailable(unavailable_reason())
-        from wbc.limits import JointPositionLimit, JointVelocityLimit
-        from wbc.tasks import PoseTask, PostureTask
+        from wbc.tasks import PoseTask
         from wbc.tasks.registry import type_of
 
         robot = stack.robot
         solver = stack.solver
-        if solver.backend_name != "proxsuite":
-            raise NativeUnavailable(f"the native engine solves with proxsuite only, not "
-                                    f"{solver.backend_name!r}")
-        eng = _ext.Engine(robot.model.saveToString(), stack.dt)
-        if eng.nv != robot.nv:  # pragma: no cover - a broken model hand-over
-            raise NativeUnavailable("the model handed to the native engine differs")
-        st = solver.backend.settings
-        eng.set_solver(solver.regularization, solver.min_norm, solver.rank_tol,
-                       float(st.get("eps_abs", 1e-9)), float(st.get("eps_rel", 0.0)),
-                       int(st.get("max_iter", 200)), solver.free_curvature)
-        eng.set_joint_names(list(robot.joint_names))
-        caps = robot.capsules
-        links = list(caps.link_names)
-        eng.set_links(links)
-        eng.set_capsules([int(f) for f in caps.frame_ids], [int(i) for i in caps.capsule_link],
-                         np.asarray(caps.a_local, float).reshape(-1, 3),
-                         np.asarray(caps.b_local, float).reshape(-1, 3),
-                         np.asarray(caps.radius, float))
-        self._poses: list[tuple[int, PoseTask]] = []
-        self._postures: list[tuple[int, PostureTask]] = []
-        # the task dispatch: through the registry, by the task's registered type
-        # (an unregistered subclass is not its parent's type); the engine's beta
-        # comes from its first repulsion task, so the stack's blend must be that
         if robot.nq != robot.nv or len(robot.joint_names) != robot.nv:
             raise NativeUnavailable("the native engine takes robots whose joints are all "
                                     "1-DOF with nq = nv (no continuous joint, no floating base)")
+        # the engine's beta comes from its first repulsion task, so the stack's
+        # blend must be that
         reps = [t for t in stack.tasks if type_of(t) == "repulsion"]
         blend = stack.blend
         if (blend is None and reps) or (blend is not None and (
@@ -154,6 +161,32 @@ class NativeEngine:
             raise NativeUnavailable("the native engine reads beta from the stack's first "
                                     "repulsion task only; this stack's blend is "
                                     f"{blend.names if blend is not None else None}")
+        eng = _ext.Engine(robot.model, robot.data, stack.dt)
+        eng.set_solver(solver.regularization, solver.min_norm, solver.rank_tol,
+                       solver.free_curvature)
+        if solver.backend_name == "proxsuite":
+            st = solver.backend.settings
+            eng.set_proxsuite(float(st.get("eps_abs", 1e-9)), float(st.get("eps_rel", 0.0)),
+                              int(st.get("max_iter", 200)))
+        else:   # qpsolvers: each level's QP solved by the stack's own backend, called back
+            from wbc.qp.hierarchy import Constraints
+
+            eng.set_python_backend(solver.backend, Constraints)
+        eng.set_joint_names(list(robot.joint_names))
+        caps = robot.capsules
+        links = list(caps.link_names)
+        eng.set_links(links)
+        eng.add_link_names(list(caps.links))
+        eng.set_capsules([int(f) for f in caps.frame_ids], [int(i) for i in caps.capsule_link],
+                         np.asarray(caps.a_local, float).reshape(-1, 3),
+                         np.asarray(caps.b_local, float).reshape(-1, 3),
+                         np.asarray(caps.radius, float))
+        rep = reps[0] if reps else None
+        eng.set_beta(rep is not None, *((rep.L_min, rep.L_max) if rep is not None else (0, 1)))
+        #: (engine task id, task object) of the pose tasks
+        self._poses: list[tuple[int, PoseTask]] = []
+        # the task dispatch: through the registry, by the task's registered type
+        # (an unregistered subclass is not its parent's type)
         for lv in stack.levels:
             eng.new_level()
             for wt in lv:
@@ -166,28 +199,48 @@ class NativeEngine:
                 if why:
                     raise NativeUnavailable(f"the native engine cannot run task {t.name!r}: "
                                             f"{why}; use the python engine")
-        order = []
-        q_min = q_max = v_max = None
         for lim in stack.limits:
-            if isinstance(lim, JointPositionLimit):
-                if q_min is not None:
-                    raise NativeUnavailable("the native engine takes one joint_position limit")
-                q_min, q_max = lim.q_min, lim.q_max
-                order.append(0)
-            elif isinstance(lim, JointVelocityLimit):
-                if v_max is not None:
-                    raise NativeUnavailable("the native engine takes one joint_velocity limit")
-                v_max = lim.v_max
-                order.append(1)
-            else:
-                raise NativeUnavailable(f"the native engine does not support the "
-                                        f"{lim.name!r} constraint")
-        eng.set_limits(q_min, q_max, v_max)
-        eng.set_limit_order(order)
-        eng.set_needs_higher(bool(stack._needs_higher))
+            self._add_limit(eng, lim, True)
+        # a tick places its tasks' frames and these (stack.update: every frame)
+        ee = [] if robot.ee_frame_id is None else [int(robot.ee_frame_id)]
+        eng.set_frames([*ee, *(int(f) for f in caps.frame_ids)])
+        eng.set_owner(stack, robot)
+        eng.watch_structure()
         self._eng = eng
-        self._solve = eng.solve
+        #: the tick itself (``Stack.solve`` calls it directly)
+        self.solve_fast = eng.solve
         self.stack = stack
+
+    @staticmethod
+    def _add_limit(eng, lim, in_stack: bool) -> int:
+        """Mirror one :mod:`wbc.limits` object in the engine; its id there."""
+        from wbc.limits import (
+            CollisionDamper,
+            JointAccelerationLimit,
+            JointPositionLimit,
+            JointVelocityLimit,
+        )
+
+        f = np.asarray
+        if type(lim) is JointPositionLimit:
+            return eng.add_position_limit(f(lim.q_min, float), f(lim.q_max, float), in_stack)
+        if type(lim) is JointVelocityLimit:
+            return eng.add_velocity_limit(f(lim.v_max, float), in_stack)
+        if type(lim) is JointAccelerationLimit:
+            comp = []
+            for c in lim.companions:
+                if type(c) not in (JointPositionLimit, JointVelocityLimit):
+                    raise NativeUnavailable(f"the native engine takes joint_position and "
+                                            f"joint_velocity companions of the acceleration "
+                                            f"limit, not {type(c).__name__}")
+                comp.append(NativeEngine._add_limit(eng, c, False))
+            return eng.add_acceleration_limit(f(lim.a_max, float), bool(lim.braking),
+                                              f(lim._q_min, float), f(lim._q_max, float),
+                                              f(lim._v_max, float), comp, lim, in_stack)
+        if type(lim) is CollisionDamper:
+            return eng.add_collision_damper(lim.L_i, lim.L_s, lim.xi, in_stack)
+        raise NativeUnavailable(f"the native engine does not support the {lim.name!r} "
+                                f"constraint ({type(lim).__name__})")
 
     # ---------------------------------------------------------------- state
     @property
@@ -197,14 +250,20 @@ class NativeEngine:
 
     @property
     def warnings(self) -> list[str]:
-        """The last tick's limit warnings (joints beyond their position limits)."""
+        """The last tick's limit warnings (relaxed acceleration bounds, joints
+        beyond their position limits)."""
         return self._eng.warnings
 
     @property
     def timings(self) -> tuple[float, float, float, float]:
-        """The last tick's steps inside C++ (µs): kinematics, β + limits, task
-        rows, the levels' solve."""
+        """The last tick's steps inside C++ (µs): kinematics, reading the task
+        objects + β + limits, task rows, the levels' solve; zeros unless
+        :meth:`profile` is on."""
         return tuple(self._eng.timings)
+
+    def profile(self, on: bool = True) -> None:
+        """Time the steps of every tick (:attr:`timings`; five clock reads a tick)."""
+        self._eng.set_profile(bool(on))
 
     @property
     def skipped(self) -> list[tuple[int, str]]:
@@ -219,18 +278,17 @@ class NativeEngine:
         self._eng.reset()
 
     # ---------------------------------------------------------------- ticks
+    def update(self, q: np.ndarray) -> None:
+        """``stack.robot.update(q)`` in C++ (``q`` in rad): the next tick at the
+        same ``q`` reuses these kinematics."""
+        self._eng.update(q)
+
     def solve(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (),
               q_ref: np.ndarray | None = None) -> np.ndarray:
         """:meth:`Stack.solve` natively: ``q'`` (rad/s) at ``q`` (rad) and the
         closest pairs; raises ``ValueError`` on a bad ``q`` and
-        :class:`~wbc.errors.NoSolutionFound` when a level cannot be solved.
-
-        Before the tick the engine reads the task objects (in C++): a new pose
-        target (``PoseTask.target`` after ``set_target``; on the first tick
-        without one, the current EE pose becomes it, as in Python), the offset
-        and target-velocity arrays (held and read in place), a reassigned
-        posture ``reference``."""
-        return self._solve(q, pairs, q_ref)
+        :class:`~wbc.errors.NoSolutionFound` when a level cannot be solved."""
+        return self._eng.solve(q, pairs, q_ref)
 
     def solve_points(self, q: np.ndarray, points: np.ndarray, per: str = "link",
                      max_distance: float = np.inf, max_pairs: int | None = None,
@@ -243,3 +301,28 @@ class NativeEngine:
         pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
         return self._eng.solve_points(q, pts, per == "link", float(max_distance),
                                       -1 if max_pairs is None else int(max_pairs), q_ref)
+
+    def rollout(self, q0: np.ndarray, targets: Sequence[pin.SE3] | np.ndarray,
+                velocities: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``len(targets)`` ticks in one call, with perfect tracking (A30):
+        at ``q_k`` the stack's pose task gets ``targets[k]`` (world; pin.SE3 or
+        4 x 4) and ``velocities[k]`` ([v; ω], world-aligned, m/s and rad/s; none:
+        at rest), the command is :meth:`Stack.step`'s (held at ``q' = 0`` when a
+        tick cannot be solved) and ``q_{k+1} = q_k + q'_k dt``.  No obstacle.
+        Returns ``q`` (N+1, nv), ``q'`` (N, nv) and ``ok`` (N,).  Afterwards the
+        pose task holds the last target and the limits the last command, as
+        after the same ticks one by one."""
+        if len(self._poses) != 1:
+            raise ValueError("rollout drives the stack's one pose task; this stack has "
+                             f"{len(self._poses)}")
+        i, task = self._poses[0]
+        T = np.ascontiguousarray(
+            [getattr(t, "homogeneous", t) for t in targets], dtype=float).reshape(-1, 4, 4)
+        v = None if velocities is None else np.ascontiguousarray(velocities, dtype=float)
+        Q, QD, ok = self._eng.rollout(q0, i, T, v)
+        if len(T):
+            import pinocchio as pin
+
+            task.set_target(pin.SE3(T[-1]), None if v is None else v[-1])
+        return Q, QD, ok

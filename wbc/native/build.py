@@ -7,8 +7,10 @@ environment: pinocchio (``libpinocchio`` / ``pin`` 3.8.0, in ``cmeel.prefix``),
 boost (``cmeel-boost``), Eigen (``cmeel-eigen``), proxsuite's headers and
 pybind11.  Building against the runtime environment itself (not an isolated
 build environment) is what makes the ABI match: the extension links the very
-``libpinocchio_default.so`` and ``libboost_serialization.so`` that ``import
-pinocchio`` loads, found through an rpath to this venv's ``cmeel.prefix/lib``.
+``libpinocchio_default.so`` and ``libboost_python3xx.so`` that ``import
+pinocchio`` loads, found through an rpath to this venv's ``cmeel.prefix/lib``
+(the tick computes in pinocchio's own Python objects, read through
+boost.python: ``src/pin_bridge.cpp``).
 
 Flags: ``-O3`` for the generic x86-64 target (no ``-march``): no AVX code, so
 no dirty upper vector registers to slow pinocchio's SSE code (docs/core.md),
@@ -17,12 +19,12 @@ template instantiations (``PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION``).
 
 ``./dev`` runs ``python wbc/native/build.py --if-stale`` on every call (a
 file, not ``-m``: it needs nothing from wbc and starts in ~30 ms): it builds
-when the module is missing or its stamp (a hash of the sources, the flags and
-pinocchio's ``config.hpp``) differs from what is there now.  A build that
+when the module is missing or its stamp (a hash of the sources and headers,
+the flags and pinocchio's ``config.hpp``) differs from what is there now.  A build that
 failed is not retried by ``--if-stale`` until something in the stamp changes
 (run it without ``--if-stale`` to retry).  ``--check`` builds nothing and exits
-1 if a build is needed.  The two source files compile in parallel (1.5-2 min
-on 2 busy cores).
+1 if a build is needed.  The two source files compile in parallel (2-3 min
+on 2 idle cores).
 """
 
 from __future__ import annotations
@@ -40,13 +42,13 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SRC = HERE / "src"
-SOURCES = ["engine.cpp", "model_io.cpp"]
+SOURCES = ["engine.cpp", "pin_bridge.cpp"]
 #: the pinocchio the extension must be compiled against (ABI)
 PINOCCHIO_VERSION = "3.8.0"
 LOG = HERE / "build.log"
 STAMP = HERE / "_wbc_native.stamp"
 #: bump when the compile or link flags below change (part of the stamp)
-_FLAG_VERSION = 1
+_FLAG_VERSION = 2
 FAILED = HERE / "build.failed"
 
 
@@ -74,9 +76,16 @@ def _check_versions(prefix: Path) -> None:
     if not (prefix / "include" / "proxsuite" / "proxqp" / "dense" / "dense.hpp").is_file():
         raise RuntimeError("proxsuite headers missing")
     libs = prefix / "lib"
-    for lib in ("libpinocchio_default.so", "libboost_serialization.so"):
+    for lib in ("libpinocchio_default.so", f"lib{boost_python()}.so"):
         if not (libs / lib).exists():
             raise RuntimeError(f"{lib} missing in {libs}")
+
+
+def boost_python() -> str:
+    """The boost.python library of this interpreter (``boost_python311``), which
+    pinocchio's Python module links: the extension reads pinocchio's Python
+    objects through it (``src/pin_bridge.cpp``)."""
+    return f"boost_python{sys.version_info.major}{sys.version_info.minor}"
 
 
 def flags() -> tuple[list[str], list[str]]:
@@ -93,12 +102,13 @@ def flags() -> tuple[list[str], list[str]]:
               f"-I{sysconfig.get_paths()['include']}", "-w"]
     lib = prefix / "lib"
     lflags = ["-shared", f"-L{lib}", f"-Wl,-rpath,{lib}", "-lpinocchio_default",
-              "-lboost_serialization"]
+              f"-l{boost_python()}"]
     return cflags, lflags
 
 
 def sources() -> list[Path]:
-    return [SRC / s for s in SOURCES]
+    """The compiled files and the headers they include."""
+    return [SRC / s for s in SOURCES] + sorted(SRC.glob("*.hpp"))
 
 
 def stamp() -> str:

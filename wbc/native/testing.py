@@ -67,6 +67,38 @@ def pairs_for(stack: Stack, case: Case, max_distance: float = np.inf,
     return stack.robot.capsules.closest_pairs(case.points, per=per, max_distance=max_distance)
 
 
+#: links rigidly attached to Baxter's EE: their points cannot move in the null
+#: space of the pose task (|J_o Z| ~ 1e-16, rank 0), so a level below solves an
+#: equation whose coefficient is rounding noise, regularised by ε = 1e-10: the
+#: answer carries ~noise/ε ~ 1e-7 of it, in either engine
+EE_RIGID = ("right_wrist", "right_gripper_base_link")
+
+
+def pairs_at(stack: Stack, q: np.ndarray, distances, rng: np.random.Generator,
+             rigid: bool = False) -> list[ClosestPair]:
+    """One pair per listed distance ``L`` (m), on distinct links at ``q``: the
+    robot point on a capsule surface, the obstacle ``L`` away along the surface
+    normal (each pair is what ``closest_pairs`` gives for that point alone).
+    ``rigid``: on the EE-rigid links only, else on the others."""
+    robot = stack.robot
+    robot.update(q)
+    caps = robot.capsules
+    A, B = caps.world_segments()
+    pool = [i for i, n in enumerate(caps.link_names) if (n in EE_RIGID) == rigid]
+    links = rng.permutation(pool)[:len(distances)]
+    out = []
+    for li, L in zip(links, distances, strict=False):
+        c = int(np.flatnonzero(caps.capsule_link == li)[0])
+        axis = B[c] - A[c]
+        d = rng.normal(size=3)
+        d -= d.dot(axis) * axis / max(axis.dot(axis), 1e-12)
+        d /= np.linalg.norm(d)
+        p_r = A[c] + rng.uniform(0.2, 0.8) * axis + caps.radius[c] * d
+        out.append(ClosestPair(caps.links[c], int(caps.frame_ids[c]), p_r, p_r + L * d,
+                               float(L), d))
+    return sorted(out, key=lambda p: p.distance)
+
+
 def tick_both(a: Stack, b: Stack, case: Case, pairs: list[ClosestPair],
               q_ref: np.ndarray | None = None, cold: bool = False) -> tuple[Command, Command]:
     """One tick on both stacks (``cold``: both forget their warm starts first)."""

@@ -19,7 +19,10 @@ active-limit systems that make it report false infeasibility when limits are
 active.  The hard constraints become rows ``lb - x* <= Z z <= ub - x*`` (and
 likewise for ``C``); the first level keeps the solver's native box.  A level
 left with a single free direction is an interval problem and is solved exactly
-(:func:`_interval_qp`); the backend solves every other level.  If the backend
+(:func:`_interval_qp`).  Every other level is a QP whose unconstrained optimum
+is tried first (a Cholesky solve, :func:`_unconstrained`): when it satisfies
+the hard constraints it is the QP's exact answer, and the backend runs only
+where a constraint binds (or would).  If the backend
 fails on a lower level even from a cold start, that level is skipped this tick
 (``z = 0``: the levels above are kept) and :attr:`SolveInfo.skipped` says so.
 
@@ -60,6 +63,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg.lapack import dgesdd as _dgesdd
+from scipy.linalg.lapack import dposv as _dposv
 
 from wbc.errors import NoSolutionFound
 from wbc.qp.backends import Backend, make_backend
@@ -205,6 +209,12 @@ class HierarchicalSolver:
             R, lo_, up_ = Z, cons.lb - x, cons.ub - x
         if m == 1:
             return np.array([_interval_qp(H[0, 0], g[0], R[:, 0], lo_, up_)])
+        z = _unconstrained(H, g)
+        if z is not None:
+            Rz = R @ z
+            if bool(((Rz >= lo_) & (Rz <= up_)).all()):   # no constraint binds: exact
+                self.backend.last_iterations = 0
+                return z
         sub = Constraints(None, None, R, lo_, up_)
         E, e = np.zeros((0, m)), np.zeros(0)
         try:
@@ -236,12 +246,15 @@ class HierarchicalSolver:
         ``x = V diag(s/(s² + ε)) U^T b``, the exact regularised least-squares
         optimum; if that point is inside the hard constraints it is the QP's
         answer, and the QP backend runs only when a limit would be violated.
+        Any other first level tries the unconstrained optimum of its QP the same
+        way (:func:`_unconstrained`).
         """
         parts = lev.parts
         n = self.n
         eps = self.regularization
         A0, b0, w0, _ = parts[0]
-        if need_null and len(parts) == 1 and A0.shape[0] < n and type(w0) is float:
+        svd_tried = need_null and len(parts) == 1 and A0.shape[0] < n and type(w0) is float
+        if svd_tried:
             U, s, Vt = lev.svd if lev.svd is not None else _svd(A0)
             r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
             N = Vt[r:].T
@@ -271,6 +284,12 @@ class HierarchicalSolver:
                 N = null_space(parts[0][0] if len(parts) == 1 else np.vstack([p[0] for p in parts]),
                                self.rank_tol)
             self._free_curvature(H, N)
+        if not svd_tried:   # (after the SVD's point: the same point, already outside)
+            x = _unconstrained(H, g)
+            if x is not None and bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
+                    not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all())):
+                self.backend.last_iterations = 0
+                return x, N
         x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
         return x, N
 
@@ -375,6 +394,14 @@ def _interval_qp(h: float, g: float, r: np.ndarray, lo: np.ndarray, up: np.ndarr
     zlo, zhi = min(zlo, 0.0), max(zhi, 0.0)   # z = 0 is feasible, up to rounding
     z = -float(g) / float(h)
     return zlo if z < zlo else (zhi if z > zhi else z)
+
+
+def _unconstrained(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
+    """``argmin 1/2 x^T H x + g^T x`` for a positive definite ``H`` (every level's
+    Hessian holds ``ε I``), by LAPACK's Cholesky solve ``dposv`` straight from
+    scipy; None when the factorisation fails (a non-finite ``H``)."""
+    _, x, info = _dposv(H, -g)
+    return x if info == 0 else None
 
 
 def _svd(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -89,7 +89,8 @@ class PoseTask(Masked, Task):
         """Target pose ``x_d`` (world) and its velocity ``x'_d`` ([v; ω], world-aligned;
         m/s, rad/s).  Called every tick, so it only stores: the target's body twist
         is formed where the rows are (:meth:`compute_rows`)."""
-        self.target = pin.SE3(pose)
+        # (SE3.copy: a quarter of the cost of the pin.SE3(pose) overload resolution)
+        self.target = pose.copy() if type(pose) is pin.SE3 else pin.SE3(pose)
         self._desired = None
         if velocity is None:
             self.target_velocity.fill(0.0)

@@ -1,475 +1,287 @@
 // wbc's compiled tick: the whole of wbc.stack.Stack.solve in C++ (A16-A30).
 //
 // One call does what the Python reference does in ~100 numpy/pinocchio calls:
-// kinematics (pinocchio's C++ API: computeJointJacobians + updateFramePlacements),
-// beta (A29), the joint position/velocity boxes, every level's task rows (pose
-// A17-A18 with the SE(3) log error and Jlog6, repulsion A19-A21 with the 3-D /
-// scalar rank rule, posture A22-A23), and the strict-priority solve of
-// wbc/qp/hierarchy.py: the first-level SVD fast path, lower levels in the null
-// space of the levels above, the exact 1-D interval level, the minimum-norm
-// stage, and proxsuite dense QPs (C++ API) created once per (level, structure),
-// updated and warm-started every tick.
+// kinematics (pinocchio's C++ API, computeJointJacobians + updateFramePlacements,
+// in the stack's own pin.Data: stack.robot stays current), beta (A29), the
+// limits' boxes and rows (limits.hpp), every level's task rows (tasks.hpp), and
+// the strict-priority solve (hierarchy.hpp) with proxsuite's C++ dense API, or
+// the stack's wbc.qp backend through a Python callback.
 //
 // Every step mirrors the Python reference line by line, so that the two agree
 // to rounding (tests/native compare them to 1e-9); the Python code is the
 // specification, see the file and function named in each comment.
 //
 // Units: rad, rad/s, m, m/s; world frame unless said otherwise.
-#include <pinocchio/algorithm/frames.hpp>
+#include "common.hpp"
+#include "hierarchy.hpp"
+#include "limits.hpp"
+#include "pin_bridge.hpp"
+#include "pyheld.hpp"
+#include "tasks.hpp"
+
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
-#include <pinocchio/spatial/explog.hpp>
-
-#include <proxsuite/proxqp/dense/dense.hpp>
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <Eigen/Cholesky>
-#include <Eigen/QR>
-#include <Eigen/SVD>
-
-#include <algorithm>
 #include <array>
 #include <chrono>
-#include <cmath>
-#include <cstdio>
-#include <limits>
-#include <map>
 #include <memory>
 #include <numeric>
 #include <string>
-#include <tuple>
 #include <unordered_map>
 #include <vector>
 
-namespace py = pybind11;
-
 namespace wbc_native {
 
-void load_model(pinocchio::Model &model, const std::string &text);  // model_io.cpp
+static py::handle g_no_solution;   // wbc.errors.NoSolutionFound (kept for the process)
 
-using Mat = Eigen::MatrixXd;
-using Vec = Eigen::VectorXd;
-using Vec3 = Eigen::Vector3d;
-using Vec6 = Eigen::Matrix<double, 6, 1>;
-using Mat6x = Eigen::Matrix<double, 6, Eigen::Dynamic>;
-using SE3 = pinocchio::SE3;
-using QP = proxsuite::proxqp::dense::QP<double>;
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-using CArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
-
-// A tick the solver cannot solve (wbc.errors.NoSolutionFound on the Python side).
-struct NoSolution {
-  std::string message;
-  int level;
-  std::string status;
-};
-
-enum class Weight { kConst, kBeta, kOneMinusBeta };
-enum class TaskType { kPose, kPosture, kRepulsion };
-enum class RepMode { kAuto, k3d, kScalar };
-
-struct Task {
-  TaskType type;
-  Weight wkind = Weight::kConst;
-  double wvalue = 1.0;
-  // pose (wbc/tasks/pose.py)
-  int frame_id = 0;
-  Vec6 gain = Vec6::Zero();
-  bool has_row_weight = false;
-  Vec6 row_weight = Vec6::Ones();
-  bool has_target = false;
-  SE3 target = SE3::Identity();   // x_d (world), without the offset
-  py::array_t<double> offset;     // held: Δx (world, m), read every tick
-  py::array_t<double> velocity;   // held: x'_d = [v; ω] (world-aligned), read every tick
-  // posture (wbc/tasks/posture.py)
-  std::vector<int> index;
-  Vec pgain;
-  py::array_t<double> reference;  // held: in-place edits are seen
-  Mat S, gram;
-  // repulsion (wbc/tasks/repulsion.py)
-  double L_min = 0.1, L_max = 0.3, v_max = 0.2, rank_threshold = 1e-3;
-  RepMode mode = RepMode::kAuto;
-  std::vector<int> link_ok;  // per capsule-model link; empty: every link
-
-  double value(double beta) const {
-    if (wkind == Weight::kConst) return wvalue;
-    return wkind == Weight::kBeta ? beta : 1.0 - beta;
-  }
-};
-
-// One block of a level's rows: A x ~ b with a scalar weight w, or per-row
-// weights wrow; G = A^T A when the Jacobian is constant (posture).
-struct Part {
-  Mat A;
-  Vec b;
-  double w = 1.0;
-  bool per_row = false;
-  Vec wrow;
-  const Mat *G = nullptr;
-};
-
-struct Pair {
-  int frame_id;
-  int link;  // index into the capsule model's links, -1 if not one of them
-  Vec3 p_robot;
-  double distance;
-  Vec3 normal;
-};
-
-struct SVDResult {
-  Mat U;
-  Vec s;
-  Mat V;  // V, not V^T: columns are the right singular vectors
-};
-
-static SVDResult svd_full(const Mat &M) {
-  Eigen::JacobiSVD<Mat> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  return {svd.matrixU(), svd.singularValues(), svd.matrixV()};
-}
-
-// rank by the relative threshold of wbc.qp.hierarchy.null_space
-static int rel_rank(const Vec &s, double tol) {
-  if (s.size() == 0 || !(s[0] > 0)) return 0;
-  int r = 0;
-  for (int i = 0; i < s.size(); ++i)
-    if (s[i] > tol * s[0]) ++r;
-  return r;
-}
-
-// wbc.qp.hierarchy.null_space
-static Mat null_space(const Mat &M, double tol) {
-  if (M.rows() == 0) return Mat::Identity(M.cols(), M.cols());
-  SVDResult d = svd_full(M);
-  int r = rel_rank(d.s, tol);
-  return d.V.rightCols(M.cols() - r);
-}
-
-// The first level's rows A (m < n, the EE pose task: 6 x 7) factorised for the
-// fast path of HierarchicalSolver._first_level and the null space Z the level
-// below works in.  The reference takes A's SVD.  When A has full row rank and is
-// well conditioned (singular values provably within 1e3 of each other, far above
-// the rank threshold), the same quantities come cheaper and as accurately
-// (relative error ~1e-10 at worst) from a QR factorisation of A^T: the
-// regularised least-squares point V diag(s/(s^2 + c)) U^T b = A^T (A A^T + c I)^-1 b
-// exactly at full rank, and Z = Q's last columns.  Otherwise: the SVD.
-struct WideFactor {
-  bool svd = true;
-  SVDResult d;  // when svd
-  Mat A;        // when not
-  Mat N;        // orthonormal null-space basis (n x (n - r))
-  int r = 0;
-};
-
-static WideFactor factor_wide(const Mat &A, double rank_tol) {
-  WideFactor f;
-  const long m = A.rows(), n = A.cols();
-  if (m > 0 && m < n && A.allFinite()) {
-    // A^T = Q R; the singular values of A are R's.  cond(R) <= |R|_F |R^-1|_F
-    // (which overestimates it by at most m): below 1e3, A is full rank and well
-    // conditioned, and Q's last n - m columns span its null space.
-    Eigen::HouseholderQR<Mat> qr(A.transpose());
-    const auto R = qr.matrixQR().topRows(m).triangularView<Eigen::Upper>();
-    const double rn = R.toDenseMatrix().norm();
-    const Mat Ri = R.solve(Mat::Identity(m, m));
-    const double bound = rn * Ri.norm();
-    if (std::isfinite(bound) && bound < 1e3) {
-      f.svd = false;
-      f.A = A;
-      f.r = static_cast<int>(m);
-      const Mat Q = qr.householderQ();
-      f.N = Q.rightCols(n - m);
-      return f;
-    }
-  }
-  f.d = svd_full(A);
-  f.r = rel_rank(f.d.s, rank_tol);
-  f.N = f.d.V.rightCols(n - f.r);
-  return f;
-}
-
-// argmin |A x - b|^2 + c |x|^2 (c = eps / w) on the factorisation
-static Vec wide_least_squares(const WideFactor &f, const Vec &b, double c) {
-  if (!f.svd) {
-    Mat G = f.A * f.A.transpose();
-    G.diagonal().array() += c;
-    return f.A.transpose() * G.llt().solve(b);
-  }
-  const int r = f.r;
-  Vec y = f.d.U.leftCols(r).transpose() * b;
-  for (int i = 0; i < r; ++i) y[i] *= f.d.s[i] / (f.d.s[i] * f.d.s[i] + c);
-  return f.d.V.leftCols(r) * y;
-}
-
-// np.minimum(np.maximum(x, lb), ub): NaN stays NaN
-static void clip_into(Vec &x, const Vec &lb, const Vec &ub) {
-  for (Eigen::Index i = 0; i < x.size(); ++i) {
-    double v = x[i];
-    if (v != v) continue;
-    if (lb[i] != lb[i]) { x[i] = lb[i]; continue; }
-    v = v < lb[i] ? lb[i] : v;
-    if (ub[i] != ub[i]) { x[i] = ub[i]; continue; }
-    x[i] = v > ub[i] ? ub[i] : v;
-  }
-}
-
-// wbc.qp.hierarchy._interval_qp: exact argmin 1/2 h z^2 + g z, lo <= r z <= up
-static double interval_qp(double h, double g, const Vec &r, const Vec &lo, const Vec &up) {
-  double zlo = -kInf, zhi = kInf;
-  for (Eigen::Index i = 0; i < r.size(); ++i) {
-    double ri = r[i], a, b;
-    if (ri > 1e-12) {
-      a = lo[i] / ri;
-      b = up[i] / ri;
-    } else if (ri < -1e-12) {
-      a = up[i] / ri;
-      b = lo[i] / ri;
-    } else {
-      continue;
-    }
-    if (a > zlo) zlo = a;
-    if (b < zhi) zhi = b;
-  }
-  zlo = std::min(zlo, 0.0);  // Python's min(zlo, 0.0): returns zlo unless 0.0 < zlo
-  zhi = std::max(zhi, 0.0);
-  double z = -g / h;
-  return z < zlo ? zlo : (z > zhi ? zhi : z);
-}
-
-static const char *status_name(proxsuite::proxqp::QPSolverOutput s) {
-  using proxsuite::proxqp::QPSolverOutput;
-  switch (s) {
-    case QPSolverOutput::PROXQP_SOLVED: return "PROXQP_SOLVED";
-    case QPSolverOutput::PROXQP_MAX_ITER_REACHED: return "PROXQP_MAX_ITER_REACHED";
-    case QPSolverOutput::PROXQP_PRIMAL_INFEASIBLE: return "PROXQP_PRIMAL_INFEASIBLE";
-    case QPSolverOutput::PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE:
-      return "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE";
-    case QPSolverOutput::PROXQP_DUAL_INFEASIBLE: return "PROXQP_DUAL_INFEASIBLE";
-    default: return "PROXQP_NOT_RUN";
-  }
-}
-
-static std::string fmt_g(double v, int prec) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*g", prec, v);
-  return buf;
-}
-
-// wbc.qp.backends.ProxsuiteBackend: one dense QP per (level, n, n_eq, n_in, box),
-// created with init, then update-d and warm-started from its previous result.
-class Proxsuite {
+// the stack's wbc.qp backend (osqp, daqp, ... through qpsolvers) called back from
+// the native solve: the rows are built in C++, each level's QP is the backend's,
+// with the arguments HierarchicalSolver gives it
+class PythonBackend : public QPBackend {
  public:
-  double eps_abs = 1e-9, eps_rel = 0.0;
-  long max_iter = 200;
-  long last_iterations = 0;
+  PythonBackend(py::object backend, py::object constraints_cls)
+      : backend_(std::move(backend)), cons_(std::move(constraints_cls)) {}
 
-  // box: lb <= x <= ub (no rows); else rows lo <= C x <= up (no box)
-  Vec solve(int level, const Mat &H, const Vec &g, const Mat *C, const Vec &lo, const Vec &up,
-            bool box) {
+  Vec solve(int level, const Mat &H, const Vec &g, const Mat *C, const Vec *l, const Vec *u,
+            const Vec *lb, const Vec *ub) override {
+    static py::handle s_solve = intern("solve"), s_iter = intern("last_iterations"),
+                      s_level = intern("level"), s_status = intern("status");
     const long n = H.rows();
-    const long n_in = box ? 0 : C->rows();
-    auto key = std::make_tuple(level, n, 0L, n_in, box);
-    auto it = qps_.find(key);
-    bool first = it == qps_.end();
-    QP *qp;
-    if (first) {
-      auto obj = std::make_unique<QP>(n, 0, n_in, box);
-      obj->settings.eps_abs = eps_abs;
-      obj->settings.eps_rel = eps_rel;
-      obj->settings.max_iter = max_iter;
-      obj->settings.verbose = false;
-      qp = obj.get();
-      qps_[key] = std::move(obj);
-      if (box)
-        qp->init(H, g, proxsuite::nullopt, proxsuite::nullopt, proxsuite::nullopt,
-                 proxsuite::nullopt, proxsuite::nullopt, lo, up);
-      else
-        qp->init(H, g, proxsuite::nullopt, proxsuite::nullopt, *C, lo, up);
-    } else {
-      qp = it->second.get();
-      if (box)
-        qp->update(H, g, proxsuite::nullopt, proxsuite::nullopt, proxsuite::nullopt,
-                   proxsuite::nullopt, proxsuite::nullopt, lo, up);
-      else
-        qp->update(H, g, proxsuite::nullopt, proxsuite::nullopt, *C, lo, up);
+    auto arr = [](const Vec *v) -> py::object {
+      return v ? py::object(py::cast(*v)) : py::object(py::none());
+    };
+    py::object cons = cons_(arr(lb), arr(ub), C ? py::object(py::cast(*C)) : py::object(py::none()),
+                            arr(l), arr(u));
+    py::array_t<double> E(std::vector<py::ssize_t>{0, static_cast<py::ssize_t>(n)});
+    py::array_t<double> e(py::ssize_t(0));
+    py::object x;
+    try {
+      x = backend_.attr(s_solve)(level, py::cast(H), py::cast(g), E, e, cons);
+    } catch (py::error_already_set &err) {
+      if (!err.matches(g_no_solution)) throw;
+      py::object v = err.value();
+      NoSolution ns{py::str(v), level, ""};
+      py::object lv = v.attr(s_level), st = v.attr(s_status);
+      if (!lv.is_none()) ns.level = lv.cast<int>();
+      if (!st.is_none()) ns.status = py::str(st);
+      throw ns;
     }
-    qp->solve();
-    if (first)
-      qp->settings.initial_guess =
-          proxsuite::proxqp::InitialGuessStatus::WARM_START_WITH_PREVIOUS_RESULT;
-    const auto &info = qp->results.info;
-    last_iterations = info.iter;
-    if (info.status != proxsuite::proxqp::QPSolverOutput::PROXQP_SOLVED) {
-      std::string msg = "level " + std::to_string(level) + ": proxsuite returned " +
-                        status_name(info.status) + " after " + std::to_string(info.iter) +
-                        " iterations (primal residual " + fmt_g(info.pri_res, 3) + ")";
-      std::string st = status_name(info.status);
-      qps_.erase(key);  // a failed warm start can poison the next tick
-      throw NoSolution{msg, level, st};
-    }
-    return qp->results.x;
+    last_iterations = backend_.attr(s_iter).cast<long>();
+    CArray xa = CArray::ensure(x);
+    if (!xa || xa.size() != n) throw std::runtime_error("the QP backend returned a bad solution");
+    return Eigen::Map<const Vec>(xa.data(), n);
   }
 
-  void clear() { qps_.clear(); }
+  void reset() override { backend_.attr("reset")(); }
 
  private:
-  std::map<std::tuple<int, long, long, long, bool>, std::unique_ptr<QP>> qps_;
+  py::object backend_, cons_;
 };
 
 class Engine {
  public:
-  Engine(const std::string &model_text, double dt) : dt_(dt) {
-    load_model(model_, model_text);
-    data_ = pinocchio::Data(model_);
-    nv_ = model_.nv;
-    eps_eye_ = Mat::Zero(nv_, nv_);
+  // model, data: the stack's pin.Model and pin.Data (robot.model, robot.data)
+  Engine(py::object model, py::object data, double dt) : model_obj_(model), data_obj_(data) {
+    model_ = py_model(model.ptr());
+    data_ = py_data(data.ptr());
+    if (!model_ || !data_) throw py::type_error("expected a pinocchio.Model and its pinocchio.Data");
+    nv_ = model_->nv;
+    tick_.model = model_;
+    tick_.data = data_;
+    tick_.nv = nv_;
+    tick_.dt = dt;
+    auto px = std::make_unique<ProxsuiteBackend>();
+    solver_.backend = std::move(px);
   }
 
   int nv() const { return nv_; }
 
   // ------------------------------------------------------------ set-up calls
   void set_solver(double regularization, const std::string &min_norm, double rank_tol,
-                  double eps_abs, double eps_rel, long max_iter, double free_curvature) {
-    eps_ = regularization;
-    free_curvature_ = free_curvature;
-    min_norm_ = min_norm == "always" ? 2 : (min_norm == "never" ? 0 : 1);
-    rank_tol_ = rank_tol;
-    qp_.eps_abs = eps_abs;
-    qp_.eps_rel = eps_rel;
-    qp_.max_iter = max_iter;
-    qp_.clear();
-    eps_eye_ = eps_ * Mat::Identity(nv_, nv_);
+                  double free_curvature) {
+    solver_.eps = regularization;
+    solver_.free_curvature = free_curvature;
+    solver_.min_norm = min_norm == "always" ? 2 : (min_norm == "never" ? 0 : 1);
+    solver_.rank_tol = rank_tol;
+    tick_.rank_tol = rank_tol;
+  }
+  void set_proxsuite(double eps_abs, double eps_rel, long max_iter) {
+    auto px = std::make_unique<ProxsuiteBackend>();
+    px->eps_abs = eps_abs;
+    px->eps_rel = eps_rel;
+    px->max_iter = max_iter;
+    solver_.backend = std::move(px);
+  }
+  void set_python_backend(py::object backend, py::object constraints_cls) {
+    solver_.backend = std::make_unique<PythonBackend>(std::move(backend),
+                                                      std::move(constraints_cls));
   }
 
-  void set_dt(double dt) { dt_ = dt; }
+  void set_dt(double dt) { tick_.dt = dt; }
 
   // drop every QP object: the next tick starts cold (as a freshly built stack)
-  void reset() { qp_.clear(); }
+  void reset() { solver_.backend->reset(); }
 
   void set_joint_names(std::vector<std::string> names) { joint_names_ = std::move(names); }
 
-  // (kind, value): kind 0 a number, 1 beta, 2 1 - beta
-  static void set_weight(Task &t, int kind, double value) {
-    t.wkind = kind == 0 ? Weight::kConst : (kind == 1 ? Weight::kBeta : Weight::kOneMinusBeta);
-    t.wvalue = value;
+  // beta (A29) from the nearest pair and these thresholds (Stack.beta); none: beta = 1
+  void set_beta(bool has, double L_min, double L_max) {
+    has_beta_ = has;
+    beta_L_min_ = L_min;
+    beta_L_max_ = L_max;
+  }
+
+  // the Python objects a tick reports to: stack.last_beta, last_pairs, _warnings; robot._q
+  void set_owner(py::object stack, py::object robot) {
+    stack_ref_ = py::reinterpret_steal<py::object>(PyWeakref_NewRef(stack.ptr(), nullptr));
+    robot_ref_ = py::reinterpret_steal<py::object>(PyWeakref_NewRef(robot.ptr(), nullptr));
+    if (!stack_ref_ || !robot_ref_) throw py::error_already_set();
+  }
+
+  // The stack's structure as built: its levels (each level's WeightedTask
+  // objects), limits and solver.  A tick first checks they are still the same
+  // objects (a limit appended, a level edited, the solver replaced: the engine
+  // is rebuilt, see Stack.solve); a task's or a limit's own parameters are not
+  // watched (the module docstring says which are).
+  void watch_structure() {
+    static py::handle s_levels = intern("levels"), s_limits = intern("limits"),
+                      s_solver = intern("solver");
+    py::handle st = owner(stack_ref_);
+    if (st.is_none()) return;
+    watched_ = {py::object(st.attr(s_levels)), py::object(st.attr(s_limits)),
+                py::object(st.attr(s_solver))};
+    items_.clear();
+    sizes_.clear();
+    snapshot(watched_[0]);
+    if (PyList_Check(watched_[0].ptr()))
+      for (Py_ssize_t k = 0; k < PyList_GET_SIZE(watched_[0].ptr()); ++k)
+        snapshot(PyList_GET_ITEM(watched_[0].ptr(), k));
+    snapshot(watched_[1]);
+  }
+
+  // the stack (a borrowed reference; None once it is gone)
+  py::handle stack() const { return owner(stack_ref_); }
+
+  bool structure_changed() const {
+    static py::handle s_levels = intern("levels"), s_limits = intern("limits"),
+                      s_solver = intern("solver");
+    if (watched_.empty()) return false;
+    py::handle st = owner(stack_ref_);
+    if (st.is_none()) return false;
+    const py::handle names[3] = {s_levels, s_limits, s_solver};
+    for (int i = 0; i < 3; ++i) {
+      PyObject *v = PyObject_GetAttr(st.ptr(), names[i].ptr());
+      if (!v) {
+        PyErr_Clear();
+        return true;
+      }
+      const bool same = v == watched_[i].ptr();
+      Py_DECREF(v);
+      if (!same) return true;
+    }
+    size_t list_at = 0, at = 0;
+    if (!same_items(watched_[0], list_at, at)) return true;
+    if (PyList_Check(watched_[0].ptr()))
+      for (Py_ssize_t k = 0; k < PyList_GET_SIZE(watched_[0].ptr()); ++k)
+        if (!same_items(PyList_GET_ITEM(watched_[0].ptr(), k), list_at, at)) return true;
+    return !same_items(watched_[1], list_at, at);
   }
 
   // Tasks are appended to the current last level; new_level() opens one.
   void new_level() { levels_.emplace_back(); }
 
-  int add_pose(int frame_id, py::array_t<double, py::array::c_style | py::array::forcecast> gain,
-               py::object row_weight, int wkind, double wvalue) {
-    Task t;
-    t.type = TaskType::kPose;
-    t.frame_id = frame_id;
-    for (int i = 0; i < 6; ++i) t.gain[i] = gain.at(i);
-    if (!row_weight.is_none()) {
-      auto rw = row_weight.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
-      t.has_row_weight = true;
-      for (int i = 0; i < 6; ++i) t.row_weight[i] = rw.at(i);
-    }
-    set_weight(t, wkind, wvalue);
-    return add(std::move(t));
+  int add_task(std::unique_ptr<Task> t, int wkind, double wvalue) {
+    t->weight.kind = static_cast<Weight::Kind>(wkind);
+    t->weight.value = wvalue;
+    if (levels_.empty()) levels_.emplace_back();
+    tasks_.push_back(std::move(t));
+    const int id = static_cast<int>(tasks_.size()) - 1;
+    levels_.back().push_back(id);
+    needs_higher_ = false;  // Stack._needs_higher: a task below the first level reads it
+    for (size_t k = 1; k < levels_.size(); ++k)
+      for (int i : levels_[k]) needs_higher_ |= tasks_[i]->needs_higher();
+    return id;
   }
 
-  int add_posture(std::vector<int> index,
-                  py::array_t<double, py::array::c_style | py::array::forcecast> gain,
-                  py::array_t<double> reference, int wkind, double wvalue) {
-    Task t;
-    t.type = TaskType::kPosture;
-    t.index = index;
-    const int m = static_cast<int>(index.size());
-    t.pgain.resize(m);
-    for (int i = 0; i < m; ++i) t.pgain[i] = gain.at(i);
-    t.S = Mat::Zero(m, nv_);
-    for (int i = 0; i < m; ++i) t.S(i, index[i]) = 1.0;
-    t.gram = t.S.transpose() * t.S;
-    set_weight(t, wkind, wvalue);
-    int id = add(std::move(t));
-    set_reference(id, reference);
-    return id;
+  int add_pose(int frame_id, py::object task, int wkind, double wvalue) {
+    if (frame_id < 0 || frame_id >= (int)model_->nframes) throw py::value_error("bad frame id");
+    return add_task(std::make_unique<PoseTask>(frame_id, std::move(task)), wkind, wvalue);
+  }
+
+  int add_posture(std::vector<int> index, py::object task, int wkind, double wvalue) {
+    for (int i : index)
+      if (i < 0 || i >= nv_) throw py::value_error("posture joint index out of range");
+    return add_task(std::make_unique<PostureTask>(std::move(index), nv_, std::move(task)), wkind,
+                    wvalue);
   }
 
   int add_repulsion(double L_min, double L_max, double v_max, const std::string &mode,
                     double rank_threshold, std::vector<int> link_ok, int wkind, double wvalue) {
-    Task t;
-    t.type = TaskType::kRepulsion;
-    t.L_min = L_min;
-    t.L_max = L_max;
-    t.v_max = v_max;
-    t.rank_threshold = rank_threshold;
-    t.mode = mode == "3d" ? RepMode::k3d : (mode == "scalar" ? RepMode::kScalar : RepMode::kAuto);
-    t.link_ok = std::move(link_ok);
-    set_weight(t, wkind, wvalue);
-    int id = add(std::move(t));
-    if (!has_repulsion_) {  // Stack.repulsion: the first one gives beta's thresholds
-      has_repulsion_ = true;
-      beta_L_min_ = L_min;
-      beta_L_max_ = L_max;
-    }
+    auto m = mode == "3d" ? RepulsionTask::k3d
+                          : (mode == "scalar" ? RepulsionTask::kScalar : RepulsionTask::kAuto);
+    return add_task(std::make_unique<RepulsionTask>(L_min, L_max, v_max, m, rank_threshold,
+                                                    std::move(link_ok)),
+                    wkind, wvalue);
+  }
+
+  // Limits: every one is owned by the engine; `in_stack` ones are the stack's
+  // constraints (in the order added), the others only companions of another.
+  int add_limit(std::unique_ptr<Limit> lim, bool in_stack) {
+    limits_.push_back(std::move(lim));
+    const int id = static_cast<int>(limits_.size()) - 1;
+    if (in_stack) stack_limits_.push_back(id);
     return id;
   }
-
-  void set_reference(int id, py::array_t<double> reference) {
-    Task &t = *tasks_.at(id);
-    if (reference.ndim() != 1 || reference.shape(0) != static_cast<py::ssize_t>(t.index.size()))
-      throw py::value_error("posture reference has the wrong shape");
-    if (!(reference.flags() & py::array::c_style))
-      reference = py::array_t<double>(reference.request());  // a copy
-    t.reference = reference;
+  int add_position_limit(Vec q_min, Vec q_max, bool in_stack) {
+    return add_limit(std::make_unique<JointPositionLimit>(q_min, q_max), in_stack);
+  }
+  int add_velocity_limit(Vec v_max, bool in_stack) {
+    return add_limit(std::make_unique<JointVelocityLimit>(v_max), in_stack);
+  }
+  int add_acceleration_limit(Vec a_max, bool braking, Vec q_min, Vec q_max, Vec v_max,
+                             std::vector<int> companions, py::object obj, bool in_stack) {
+    std::vector<Limit *> comp;
+    for (int c : companions) comp.push_back(limits_.at(c).get());
+    return add_limit(std::make_unique<JointAccelerationLimit>(a_max, braking, q_min, q_max, v_max,
+                                                              comp, joint_names_, obj),
+                     in_stack);
+  }
+  int add_collision_damper(double L_i, double L_s, double xi, bool in_stack) {
+    return add_limit(std::make_unique<CollisionDamper>(L_i, L_s, xi), in_stack);
   }
 
-  // the pose task's target x_d (world; 4 x 4 homogeneous), and its offset Δx (3)
-  // and velocity [v; w] (6) arrays, held and read every tick (PoseTask.offset,
-  // PoseTask.target_velocity are edited in place by set_offset / set_target)
-  void set_pose_target(int id, py::array_t<double, py::array::c_style | py::array::forcecast> T) {
-    Task &t = *tasks_.at(id);
-    auto r = T.unchecked<2>();
-    Eigen::Matrix3d R;
-    Vec3 p;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) R(i, j) = r(i, j);
-      p[i] = r(i, 3);
-    }
-    t.target = SE3(R, p);
-    t.has_target = true;
-  }
-
-  void set_pose_buffers(int id, py::array_t<double> offset, py::array_t<double> velocity) {
-    Task &t = *tasks_.at(id);
-    t.offset = held(offset, 3, "offset");
-    t.velocity = held(velocity, 6, "target_velocity");
-  }
-
-  static py::array_t<double> held(py::array_t<double> a, long n, const char *what) {
-    if (a.size() != n)
-      throw py::value_error(std::string("pose task ") + what + " needs " + std::to_string(n) +
-                            " values");
-    if (!(a.flags() & py::array::c_style)) a = py::array_t<double>(a.request());
-    return a;
-  }
-
-  void set_limits(py::object q_min, py::object q_max, py::object v_max) {
-    has_pos_ = !q_min.is_none();
-    if (has_pos_) {
-      q_min_ = q_min.cast<Vec>();
-      q_max_ = q_max.cast<Vec>();
-    }
-    has_vel_ = !v_max.is_none();
-    if (has_vel_) v_max_ = v_max.cast<Vec>();
-  }
-
-  void set_limit_order(std::vector<int> order) { limit_order_ = std::move(order); }
-
-  void set_links(std::vector<std::string> names) {
+  // the capsule model's link names (str objects, held: a pair's link is found by
+  // the identity of its name first, by its text otherwise)
+  void set_links(py::list names) {
     link_index_.clear();
-    for (size_t i = 0; i < names.size(); ++i) link_index_[names[i]] = static_cast<int>(i);
+    link_ptr_.clear();
+    link_objs_.clear();
+    for (size_t i = 0; i < names.size(); ++i) {
+      py::object n = names[i];
+      link_index_[n.cast<std::string>()] = static_cast<int>(i);
+      link_ptr_[n.ptr()] = static_cast<int>(i);
+      link_objs_.push_back(n);
+    }
+  }
+  // also these str objects (the capsules' own link names, which pairs carry)
+  void add_link_names(py::list names) {
+    for (py::handle n : names) {
+      auto it = link_index_.find(n.cast<std::string>());
+      if (it == link_index_.end()) continue;
+      link_ptr_[n.ptr()] = it->second;
+      link_objs_.push_back(py::reinterpret_borrow<py::object>(n));
+    }
+  }
+  int link_of(const py::handle &name) const {
+    auto p = link_ptr_.find(name.ptr());
+    if (p != link_ptr_.end()) return p->second;
+    auto it = link_index_.find(name.cast<std::string>());
+    return it == link_index_.end() ? -1 : it->second;
   }
 
   // capsules: frame, link index, a, b (link frame, m), radius (m)
@@ -483,109 +295,136 @@ class Engine {
     for (int l : cap_link_) n_links_ = std::max(n_links_, l + 1);
   }
 
-  void set_needs_higher(bool v) { needs_higher_ = v; }
-
-  // ------------------------------------------------------- watched task objects
-  // The Python task objects stay the interface: before every tick the engine
-  // looks at them (attribute reads, identity checks) and takes what changed:
-  // PoseTask.target (a new SE3 after set_target), its offset / target_velocity
-  // arrays (held, read every tick: set_offset / set_target edit them in place),
-  // PostureTask.reference (held; reassigned by set_posture_reference).
-  struct PoseWatch {
-    int id;
-    py::object task, target, offset, velocity;
-  };
-  struct PostureWatch {
-    int id;
-    py::object task, reference;
-  };
-  void watch_pose(int id, py::object task) { pose_watch_.push_back({id, task, {}, {}, {}}); }
-  void watch_posture(int id, py::object task) {
-    posture_watch_.push_back({id, task, task.attr("reference")});
-  }
-
-  void sync(const Vec &q) {
-    static py::handle s_target = PyUnicode_InternFromString("target"),
-                      s_offset = PyUnicode_InternFromString("offset"),
-                      s_vel = PyUnicode_InternFromString("target_velocity"),
-                      s_homog = PyUnicode_InternFromString("homogeneous"),
-                      s_ref = PyUnicode_InternFromString("reference");
-    for (PoseWatch &w : pose_watch_) {
-      py::object tg = w.task.attr(s_target);
-      if (tg.is_none()) {  // PoseTask.desired_pose: the pose at the first tick
-        const int fid = tasks_.at(w.id)->frame_id;
-        CArray qa(nv_);
-        std::copy(q.data(), q.data() + nv_, qa.mutable_data());
-        py::object M = frame_pose(qa, fid);
-        tg = py::module_::import("pinocchio").attr("SE3")(M);
-        w.task.attr(s_target) = tg;
-      }
-      if (!w.target || tg.ptr() != w.target.ptr()) {
-        set_pose_target(w.id, tg.attr(s_homog).cast<CArray>());
-        w.target = tg;
-      }
-      py::object off = w.task.attr(s_offset), vel = w.task.attr(s_vel);
-      if (!w.offset || off.ptr() != w.offset.ptr() || vel.ptr() != w.velocity.ptr()) {
-        set_pose_buffers(w.id, off.cast<py::array_t<double>>(), vel.cast<py::array_t<double>>());
-        w.offset = off;
-        w.velocity = vel;
-      }
-    }
-    for (PostureWatch &w : posture_watch_) {
-      py::object r = w.task.attr(s_ref);
-      if (r.ptr() != w.reference.ptr()) {
-        set_reference(w.id, py::module_::import("numpy").attr("ascontiguousarray")(
-                                r, py::arg("dtype") = "float64").cast<py::array_t<double>>());
-        w.reference = r;
-      }
-    }
-  }
-
   // ------------------------------------------------------------------ state
-  double beta() const { return beta_; }
+  double beta() const { return tick_.beta; }
   const std::vector<std::string> &warnings() const { return warnings_; }
-  long last_iterations() const { return qp_.last_iterations; }
-  std::vector<std::pair<int, std::string>> skipped() const { return skipped_; }
+  long last_iterations() const { return solver_.backend->last_iterations; }
+  std::vector<std::pair<int, std::string>> skipped() const { return solver_.skipped; }
+  // the last tick's steps (us): kinematics, beta + limits, task rows, levels
+  std::array<double, 4> timings() const { return timings_; }
+  const std::unordered_map<std::string, int> &link_index() const { return link_index_; }
 
-  // world pose (4 x 4) of a frame at q: the pose task's target on its first tick
-  py::array_t<double> frame_pose(py::array_t<double, py::array::c_style | py::array::forcecast> q,
-                                 int frame_id) {
-    Eigen::Map<const Vec> qv(q.data(), nv_);
-    pinocchio::forwardKinematics(model_, data_, qv);
-    pinocchio::updateFramePlacements(model_, data_);
-    Eigen::Matrix4d M = data_.oMf[frame_id].toHomogeneousMatrix();
-    py::array_t<double> out({4, 4});
-    auto o = out.mutable_unchecked<2>();
-    for (int i = 0; i < 4; ++i)
-      for (int j = 0; j < 4; ++j) o(i, j) = M(i, j);
-    return out;
+  // the frames a tick places: its tasks' and `extra` (the capsules', the EE's);
+  // stack.update places them all
+  void set_frames(std::vector<int> frames) {
+    for (const auto &t : tasks_) t->frames(frames);
+    std::sort(frames.begin(), frames.end());
+    frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+    for (int f : frames)
+      if (f < 0 || f >= (int)model_->nframes) throw py::value_error("bad frame id");
+    frames_ = std::move(frames);
+    kin_valid_ = false;
+  }
+
+  // ------------------------------------------------------------- kinematics
+  // RobotModel.update(q) in the stack's own pin.Data (the joints' placements and
+  // Jacobians; every frame when `all`, else the tick's), robot._q set to q_obj;
+  // a tick at the same q right after (same values, robot._q untouched) reuses it
+  void update_kinematics(const Vec &q, py::handle q_obj, bool all = false) {
+    if (kinematics_current(q)) {
+      if (all && !kin_all_) {
+        pinocchio::updateFramePlacements(*model_, *data_);
+        kin_all_ = true;
+      }
+      return;
+    }
+    pinocchio::computeJointJacobians(*model_, *data_, q);
+    if (all) {
+      pinocchio::updateFramePlacements(*model_, *data_);
+    } else {
+      for (int f : frames_) pinocchio::updateFramePlacement(*model_, *data_, f);
+    }
+    kin_all_ = all;
+    kin_q_ = q;
+    kin_qobj_ = py::reinterpret_borrow<py::object>(q_obj);
+    kin_valid_ = true;
+    static py::handle s_q = intern("_q");
+    PyObject *robot = robot_ref_ ? PyWeakref_GetObject(robot_ref_.ptr()) : Py_None;
+    if (robot != Py_None && PyObject_SetAttr(robot, s_q.ptr(), q_obj.ptr()) != 0)
+      throw py::error_already_set();
+  }
+
+  bool kinematics_current(const Vec &q) const {
+    if (!kin_valid_ || q.size() != kin_q_.size() || q != kin_q_) return false;
+    static py::handle s_q = intern("_q");
+    PyObject *robot = robot_ref_ ? PyWeakref_GetObject(robot_ref_.ptr()) : Py_None;
+    if (robot == Py_None) return true;
+    PyObject *cur = PyObject_GetAttr(robot, s_q.ptr());
+    if (!cur) {
+      PyErr_Clear();
+      return false;
+    }
+    const bool same = cur == kin_qobj_.ptr();
+    Py_DECREF(cur);
+    return same;
   }
 
   // ------------------------------------------------------------------- tick
-  // Stack.solve(q, pairs, q_ref): joint velocities, or NoSolution / ValueError.
-  Vec solve(const Eigen::Ref<const Vec> &q, const std::vector<Pair> &pairs, const Vec *q_ref) {
-    using clock = std::chrono::steady_clock;
-    const auto t0 = clock::now();
-    pinocchio::computeJointJacobians(model_, data_, q);
-    pinocchio::updateFramePlacements(model_, data_);
-    const auto t1 = clock::now();
-    q_ = q;
-    beta_ = has_repulsion_ ? beta_from_pairs(pairs) : 1.0;
-    pairs_ = &pairs;
-    constraints(q_ref ? *q_ref : q_);
-    const auto t2 = clock::now();
+  // Stack.solve(q, pairs, q_ref): joint velocities, or NoSolution.  The Python
+  // objects are read first (task targets, references, a limit's previous command).
+  Vec solve(const Vec &q, py::handle q_obj, const std::vector<Pair> &pairs, const Vec *q_ref,
+            bool sync = true) {
+    Clock clk(profile_);
+    update_kinematics(q, q_obj);
+    clk.lap(timings_[0]);
+    prepare(q, q_ref, &pairs);
+    if (sync) sync_inputs();
+    tick_.beta = has_beta_ ? beta_from_pairs(pairs) : 1.0;
+    constraints();
+    clk.lap(timings_[1]);
     level_problems();
-    const auto t3 = clock::now();
-    timings_ = {std::chrono::duration<double, std::micro>(t1 - t0).count(),
-                std::chrono::duration<double, std::micro>(t2 - t1).count(),
-                std::chrono::duration<double, std::micro>(t3 - t2).count(), 0.0};
-    Vec x = hierarchical_solve();
-    timings_[3] = std::chrono::duration<double, std::micro>(clock::now() - t3).count();
+    clk.lap(timings_[2]);
+    Vec x = solver_.solve(parts_, level0_given_ ? &level0_ : nullptr, cons_);
+    clk.lap(timings_[3]);
     return x;
   }
 
-  // the last tick's steps (us): kinematics, beta + limits, task rows, levels
-  std::array<double, 4> timings() const { return timings_; }
+  // time the steps of every tick (timings; off: they read 0)
+  void set_profile(bool on) {
+    profile_ = on;
+    timings_ = {};
+  }
+
+  // the tick's state besides the kinematics
+  void prepare(const Vec &q, const Vec *q_ref = nullptr, const std::vector<Pair> *pairs = nullptr) {
+    static const std::vector<Pair> none;
+    tick_.q = q;
+    tick_.q_ref = q_ref;
+    tick_.pairs = pairs ? pairs : &none;
+  }
+
+  // read the Python task and limit objects (after the kinematics update at tick_.q)
+  void sync_inputs() {
+    for (auto &t : tasks_) t->sync(tick_);
+    for (auto &l : limits_) l->sync();
+  }
+
+  double dt() const { return tick_.dt; }
+
+  // after a tick (solved or not): what the Python objects report; `commands`:
+  // also the commands the limits were told from C++ (a rollout)
+  void write_back(py::handle pairs_obj, bool commands = false) {
+    static py::handle s_beta = intern("last_beta"), s_pairs = intern("last_pairs"),
+                      s_warn = intern("_warnings");
+    for (int i : stack_limits_) limits_[i]->write_back(commands);
+    PyObject *stack = stack_ref_ ? PyWeakref_GetObject(stack_ref_.ptr()) : Py_None;
+    if (stack == Py_None) return;
+    py::object b = py::float_(tick_.beta);
+    py::object w = str_list(warnings_, empty_);
+    if (PyObject_SetAttr(stack, s_beta.ptr(), b.ptr()) != 0 ||
+        PyObject_SetAttr(stack, s_pairs.ptr(), pairs_obj.ptr()) != 0 ||
+        PyObject_SetAttr(stack, s_warn.ptr(), w.ptr()) != 0)
+      throw py::error_already_set();
+  }
+
+  // the pose task's target set from C++ (a rollout): 4 x 4 homogeneous, velocity (6) or null
+  PoseTask *pose_task(int id) { return dynamic_cast<PoseTask *>(tasks_.at(id).get()); }
+
+  // Limit.command_sent for every limit of the stack (ticks run from C++)
+  void command_sent(const Vec &qd) {
+    for (int i : stack_limits_) limits_[i]->command_sent(qd);
+  }
+  Limit *limit(int id) { return limits_.at(id).get(); }
 
   // CapsuleModel.closest_pairs(points, per, max_distance) at the last kinematics update
   std::vector<Pair> closest_pairs(const Eigen::Ref<const Mat> &P, bool per_link,
@@ -597,7 +436,7 @@ class Engine {
     std::vector<double> dc(C), tc(C);
     std::vector<long> jc(C);
     for (long c = 0; c < C; ++c) {
-      const SE3 &M = data_.oMf[cap_frame_[c]];
+      const SE3 &M = data_->oMf[cap_frame_[c]];
       A[c] = M.rotation() * cap_a_.row(c).transpose() + M.translation();
       B[c] = M.rotation() * cap_b_.row(c).transpose() + M.translation();
       const Vec3 AB = B[c] - A[c];
@@ -649,457 +488,216 @@ class Engine {
     return out;
   }
 
-  void update_kinematics(const Eigen::Ref<const Vec> &q) {
-    pinocchio::computeJointJacobians(model_, data_, q);
-    pinocchio::updateFramePlacements(model_, data_);
+ private:
+  // a new list of the strings; none: `empty`, reused while nobody has filled it
+  // (a new list per tick is garbage the collector runs for)
+  static py::object str_list(const std::vector<std::string> &v, py::object &empty) {
+    if (v.empty()) {
+      if (!empty || PyList_GET_SIZE(empty.ptr()) != 0) empty = py::list();
+      return empty;
+    }
+    py::list w(v.size());
+    for (size_t i = 0; i < v.size(); ++i) w[i] = py::str(v[i]);
+    return w;
   }
 
-  const std::unordered_map<std::string, int> &link_index() const { return link_index_; }
+  static py::handle owner(const py::object &ref) {
+    return ref ? py::handle(PyWeakref_GetObject(ref.ptr())) : py::handle(Py_None);
+  }
 
- private:
-  int add(Task t) {
-    if (levels_.empty()) levels_.emplace_back();
-    tasks_.push_back(std::make_unique<Task>(std::move(t)));
-    int id = static_cast<int>(tasks_.size()) - 1;
-    levels_.back().push_back(id);
-    return id;
+  // a list's length and items (held: their addresses cannot be reused)
+  void snapshot(const py::handle &list) {
+    if (!PyList_Check(list.ptr())) return;
+    const Py_ssize_t n = PyList_GET_SIZE(list.ptr());
+    sizes_.push_back(n);
+    for (Py_ssize_t i = 0; i < n; ++i)
+      items_.push_back(py::reinterpret_borrow<py::object>(PyList_GET_ITEM(list.ptr(), i)));
+  }
+  bool same_items(const py::handle &list, size_t &list_at, size_t &at) const {
+    if (!PyList_Check(list.ptr())) return true;
+    const Py_ssize_t n = PyList_GET_SIZE(list.ptr());
+    if (list_at >= sizes_.size() || sizes_[list_at++] != n) return false;
+    for (Py_ssize_t i = 0; i < n; ++i, ++at)
+      if (PyList_GET_ITEM(list.ptr(), i) != items_[at].ptr()) return false;
+    return true;
+  }
+
+  static double us(std::chrono::steady_clock::duration d) {
+    return std::chrono::duration<double, std::micro>(d).count();
   }
 
   // wbc.tasks.blend.beta_from_pairs
   double beta_from_pairs(const std::vector<Pair> &pairs) const {
     if (pairs.empty()) return 1.0;
-    double d = kInf;
-    bool first = true;
-    for (const Pair &p : pairs) {  // Python's min(): NaN only if first, never replaces
-      if (first) { d = p.distance; first = false; }
-      else if (p.distance < d) d = p.distance;
-    }
+    double d = pairs[0].distance;  // Python's min(): NaN only if first, never replaces
+    for (size_t i = 1; i < pairs.size(); ++i)
+      if (pairs[i].distance < d) d = pairs[i].distance;
     if (!std::isfinite(d)) return 1.0;
     double b = (d - beta_L_min_) / (beta_L_max_ - beta_L_min_);
     return b < 0.0 ? 0.0 : (b > 1.0 ? 1.0 : b);
   }
 
-  // Stack.constraints: intersect the boxes; a joint beyond its limit by more than
-  // v_max dt is sent back at the limiting speed, with a warning
-  void constraints(const Vec &qb) {
+  // Stack.constraints: intersect the limits' boxes, stack their rows; a joint
+  // beyond its limit by more than v_max dt is sent back at the limiting speed
+  // (a warning after the limits' own)
+  void constraints() {
     warnings_.clear();
     bool any = false;
-    for (int which : limit_order_) {  // 0 position, 1 velocity, in the stack's order
-      Vec lo, hi;
-      if (which == 0) {
-        Vec qd = qb / dt_;
-        lo = q_min_ / dt_ - qd;
-        hi = q_max_ / dt_ - qd;
-      } else {
-        lo = -v_max_;
-        hi = v_max_;
-      }
-      if (!any) {
-        lb_ = lo;
-        ub_ = hi;
-        any = true;
-      } else {
-        for (int i = 0; i < nv_; ++i) {  // np.maximum / np.minimum: NaN propagates
-          const double a = lb_[i], b = lo[i], c = ub_[i], d = hi[i];
-          lb_[i] = (a != a || b != b) ? a + b : (a > b ? a : b);
-          ub_[i] = (c != c || d != d) ? c + d : (c < d ? c : d);
+    Constraints &c = cons_;
+    Cs_.clear();
+    long n_rows = 0;
+    for (int id : stack_limits_) {
+      Limit &lim = *limits_[id];
+      if (lim.box(tick_, lo_, hi_)) {
+        if (!any) {
+          c.lb = lo_;
+          c.ub = hi_;
+          any = true;
+        } else {
+          for (int i = 0; i < nv_; ++i) {
+            c.lb[i] = np_max(c.lb[i], lo_[i]);
+            c.ub[i] = np_min(c.ub[i], hi_[i]);
+          }
         }
+      }
+      RowBlock rb;
+      if (lim.rows(tick_, rb.C, rb.l, rb.u)) {
+        n_rows += rb.C.rows();
+        Cs_.push_back(std::move(rb));
       }
     }
     if (!any) {
-      lb_ = Vec::Constant(nv_, -kInf);
-      ub_ = Vec::Constant(nv_, kInf);
-      return;
+      c.lb = Vec::Constant(nv_, -kInf);
+      c.ub = Vec::Constant(nv_, kInf);
     }
-    for (int i = 0; i < nv_; ++i) {
-      if (lb_[i] > ub_[i]) {
+    for (int id : stack_limits_)
+      if (const auto *w = limits_[id]->warnings()) warnings_.insert(warnings_.end(), w->begin(),
+                                                                   w->end());
+    back_at_limit_speed(c.lb, c.ub, &bad_);
+    for (int i = 0; i < nv_; ++i)
+      if (bad_[i])
         warnings_.push_back("joint " + joint_names_.at(i) +
                             " is beyond its position limit by more than v_max*dt: returning "
                             "at the limit speed");
-        if (ub_[i] < 0)
-          ub_[i] = lb_[i];
-        else
-          lb_[i] = ub_[i];
-      }
+    c.C.resize(n_rows, nv_);
+    c.l.resize(n_rows);
+    c.u.resize(n_rows);
+    long r = 0;
+    for (const RowBlock &rb : Cs_) {
+      const long m = rb.C.rows();
+      c.C.middleRows(r, m) = rb.C;
+      c.l.segment(r, m) = rb.l;
+      c.u.segment(r, m) = rb.u;
+      r += m;
     }
   }
 
-  // the higher-level null space of TickContext.higher_null_space
-  const Mat &higher_null() {
-    if (!higher_null_ok_) {
-      higher_f_ = factor_wide(higher_, rank_tol_);
-      higher_null_ok_ = true;
-    }
-    return higher_f_.N;
-  }
-
-  // Stack.level_problems
+  // Stack.level_problems: each task's rows in its own slot (storage reused
+  // tick to tick), the levels' blocks by pointer
   void level_problems() {
-    parts_.assign(levels_.size(), {});
-    level0_svd_ = false;
-    higher_.resize(0, nv_);
-    has_higher_ = false;
-    higher_null_ok_ = false;
-    for (size_t k = 0; k < levels_.size(); ++k) {
+    const size_t L = levels_.size();
+    parts_.resize(L);
+    slots_.resize(tasks_.size());
+    level0_given_ = false;
+    tick_.higher.clear();
+    tick_.set_higher(false);
+    for (size_t k = 0; k < L; ++k) {
+      parts_[k].clear();
       if (needs_higher_) {
-        has_higher_ = higher_.rows() > 0;
-        higher_null_ok_ = false;
-        if (k == 1 && has_higher_ && parts_[0].size() == 1) {
-          higher_null();  // level 0's factorisation: computed once, shared with the solver
-          level0_svd_ = true;
-          level0_f_ = higher_f_;
+        tick_.set_higher(!tick_.higher.empty());
+        if (k == 1 && tick_.has_higher && parts_[0].size() == 1) {
+          level0_ = tick_.higher_factor();  // level 0's factorisation, shared with the solver
+          level0_given_ = true;
         }
       }
       for (int id : levels_[k]) {
-        const Task &t = *tasks_[id];
-        const double w = t.value(beta_);
+        Task &t = *tasks_[id];
+        const double w = t.weight.at(tick_.beta);
         if (w <= 0.0) continue;
-        Part p;
-        compute_rows(t, p.A, p.b);
+        Part &p = slots_[id];
+        t.rows(tick_, p.A, p.b);
         if (p.A.rows() == 0) continue;
-        if (t.type == TaskType::kPose && t.has_row_weight) {
+        if (const double *rw = t.row_weight()) {
           p.per_row = true;
-          p.wrow = w * t.row_weight;
+          p.wrow = w * Eigen::Map<const Vec>(rw, p.A.rows());
+          p.G = nullptr;
         } else {
+          p.per_row = false;
           p.w = w;
-          if (t.type == TaskType::kPosture) p.G = &t.gram;
+          p.G = t.gram();
         }
-        if (needs_higher_) {
-          Mat h(higher_.rows() + p.A.rows(), nv_);
-          h << higher_, p.A;
-          higher_.swap(h);
-        }
-        parts_[k].push_back(std::move(p));
+        if (needs_higher_) tick_.higher.push_back(&p.A);
+        parts_[k].push_back(&p);
       }
     }
   }
 
-  void compute_rows(const Task &t, Mat &A, Vec &b) {
-    if (t.type == TaskType::kPose) {
-      pose_rows(t, A, b);
-    } else if (t.type == TaskType::kPosture) {
-      const int m = static_cast<int>(t.index.size());
-      A = t.S;
-      b.resize(m);
-      const double *ref = t.reference.data();
-      for (int i = 0; i < m; ++i) b[i] = t.pgain[i] * (ref[i] - q_[t.index[i]]);
-    } else {
-      repulsion_rows(t, A, b);
-    }
-  }
+  struct RowBlock {
+    Mat C;
+    Vec l, u;
+  };
 
-  // PoseTask.compute_rows (A17-A18)
-  void pose_rows(const Task &t, Mat &A, Vec &b) {
-    if (!t.has_target || !t.offset || !t.velocity)
-      throw std::runtime_error("pose task has no target yet");
-    const double *off = t.offset.data(), *vel = t.velocity.data();
-    // x^_d = x_d + Δx (PoseTask.desired_pose)
-    const SE3 desired(t.target.rotation(),
-                      t.target.translation() + Vec3(off[0], off[1], off[2]));
-    const SE3 Mi = desired.actInv(data_.oMf[t.frame_id]);  // M^-1 = oMd^-1 oMe
-    Eigen::Matrix<double, 6, 6> Jl;
-    pinocchio::Jlog6(Mi, Jl);
-    J6_.setZero(6, nv_);
-    pinocchio::getFrameJacobian(model_, data_, t.frame_id, pinocchio::LOCAL, J6_);
-    A.noalias() = Jl * J6_;
-    const Vec6 e = pinocchio::log6(Mi).toVector();
-    b = t.gain.cwiseProduct(e);
-    b *= -1.0;
-    bool moving = false;
-    for (int i = 0; i < 6; ++i) moving |= vel[i] != 0.0;
-    if (moving) {  // the target's body twist nu (PoseTask.set_target)
-      const Eigen::Matrix3d Rt = t.target.rotation().transpose();
-      Vec6 nu;
-      nu.head<3>() = Rt * Vec3(vel[0], vel[1], vel[2]);
-      nu.tail<3>() = Rt * Vec3(vel[3], vel[4], vel[5]);
-      Eigen::Matrix<double, 6, 6> Jm;
-      pinocchio::Jlog6(Mi.inverse(), Jm);
-      b += Jm * nu;
-    }
-  }
-
-  // RobotModel.point_jacobian
-  Eigen::Matrix<double, 3, Eigen::Dynamic> point_jacobian(int frame_id, const Vec3 &p) {
-    J6_.setZero(6, nv_);
-    pinocchio::getFrameJacobian(model_, data_, frame_id, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
-    const Vec3 r = p - data_.oMf[frame_id].translation();
-    Eigen::Matrix<double, 3, Eigen::Dynamic> J = J6_.topRows<3>();
-    const auto Jw = J6_.bottomRows<3>();
-    J.row(0) -= r[1] * Jw.row(2) - r[2] * Jw.row(1);
-    J.row(1) -= r[2] * Jw.row(0) - r[0] * Jw.row(2);
-    J.row(2) -= r[0] * Jw.row(1) - r[1] * Jw.row(0);
-    return J;
-  }
-
-  // RepulsionTask.compute_rows (A19-A21)
-  void repulsion_rows(const Task &t, Mat &A, Vec &b) {
-    std::vector<const Pair *> act;
-    for (const Pair &p : *pairs_)
-      if (p.distance < t.L_max &&
-          (t.link_ok.empty() || (p.link >= 0 && p.link < (int)t.link_ok.size() &&
-                                 t.link_ok[p.link])))
-        act.push_back(&p);
-    const int P = static_cast<int>(act.size());
-    if (P == 0) {
-      A.resize(0, nv_);
-      b.resize(0);
-      return;
-    }
-    std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> J(P);
-    std::vector<char> three(P);
-    std::vector<double> speed(P);
-    const Mat *Z = nullptr;
-    if (t.mode == RepMode::kAuto && has_higher_) Z = &higher_null();
-    int rows = 0;
-    for (int i = 0; i < P; ++i) {
-      J[i] = point_jacobian(act[i]->frame_id, act[i]->p_robot);
-      const double h = (t.L_max - act[i]->distance) / (t.L_max - t.L_min);
-      speed[i] = t.v_max * (h < 0.0 ? 0.0 : (h > 1.0 ? 1.0 : h));
-      if (t.mode == RepMode::kAuto) {
-        Eigen::Matrix<double, 3, Eigen::Dynamic> JZ = Z ? Eigen::Matrix<double, 3, Eigen::Dynamic>(J[i] * *Z) : J[i];
-        const long k = JZ.cols();
-        int rank = 0;
-        if (k == 1) {
-          rank = JZ.col(0).norm() > t.rank_threshold ? 1 : 0;
-        } else if (k > 1) {
-          Eigen::JacobiSVD<Mat> s(JZ);
-          const Vec sv = s.singularValues();
-          for (int j = 0; j < sv.size(); ++j)
-            if (sv[j] > t.rank_threshold) ++rank;
-        }
-        three[i] = rank >= 3;
-      } else {
-        three[i] = t.mode == RepMode::k3d;
-      }
-      rows += three[i] ? 3 : 1;
-    }
-    A.resize(rows, nv_);
-    b.resize(rows);
-    int r = 0;
-    for (int i = 0; i < P; ++i) {
-      const Vec3 &n = act[i]->normal;
-      if (three[i]) {
-        A.middleRows(r, 3) = J[i];
-        b.segment<3>(r) = speed[i] * n;
-        r += 3;
-      } else {
-        A.row(r) = n.transpose() * J[i];
-        b[r] = speed[i];
-        r += 1;
-      }
-    }
-  }
-
-  // HierarchicalSolver._subproblem: min 1/2 z^T H z + g^T z, lb <= x + Z z <= ub
-  Vec subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const Mat &Z) {
-    const long m = Z.cols();
-    const Vec lo = lb_ - x, up = ub_ - x;
-    if (m == 1) return Vec::Constant(1, interval_qp(H(0, 0), g[0], Z.col(0), lo, up));
-    try {
-      return qp_.solve(k, H, g, &Z, lo, up, false);
-    } catch (const NoSolution &) {
-    }
-    try {  // the backend dropped its warm start: once more from a cold start
-      return qp_.solve(k, H, g, &Z, lo, up, false);
-    } catch (const NoSolution &e) {
-      skipped_.emplace_back(k, e.message);  // z = 0 is feasible: keep the levels above
-      return Vec::Zero(m);
-    }
-  }
-
-  // HierarchicalSolver._free_curvature: H += mu N N^T, mu = free_curvature max(diag H)
-  void add_free_curvature(Mat &H, const Mat &N) const {
-    if (N.cols() == 0 || !(free_curvature_ > 0)) return;
-    const double mu = free_curvature_ * H.diagonal().maxCoeff();
-    H.noalias() += mu * (N * N.transpose());
-  }
-
-  // the rows of a level's blocks, stacked (B(i): block i's rows)
-  template <class F>
-  static Mat stack_rows(size_t count, long cols, F B) {
-    long total = 0;
-    for (size_t i = 0; i < count; ++i) total += B(i).rows();
-    Mat M(total, cols);
-    long r = 0;
-    for (size_t i = 0; i < count; ++i) {
-      M.middleRows(r, B(i).rows()) = B(i);
-      r += B(i).rows();
-    }
-    return M;
-  }
-
-  // HierarchicalSolver._first_level
-  Vec first_level(int k, const std::vector<Part> &parts, bool need_null, bool reused, Mat &N,
-                  bool &haveN) {
-    haveN = false;
-    const Part &p0 = parts[0];
-    if (need_null && parts.size() == 1 && p0.A.rows() < nv_ && !p0.per_row) {
-      const WideFactor f = (k == 0 && level0_svd_) ? level0_f_ : factor_wide(p0.A, rank_tol_);
-      N = f.N;
-      haveN = true;
-      Vec x = wide_least_squares(f, p0.b, eps_ / p0.w);
-      bool inside = true;
-      for (int i = 0; i < nv_; ++i)
-        if (!(x[i] >= lb_[i] && x[i] <= ub_[i])) { inside = false; break; }
-      if (inside) {
-        qp_.last_iterations = 0;
-        return x;
-      }
-    }
-    Mat H = eps_eye_;
-    Vec g = Vec::Zero(nv_);
-    for (const Part &p : parts) {
-      if (!p.per_row) {
-        const bool unit = p.w == 1.0;
-        if (p.G) {
-          if (unit) H += *p.G; else H += p.w * *p.G;
-          if (unit) g -= p.A.transpose() * p.b; else g -= p.A.transpose() * (p.w * p.b);
-        } else if (unit) {
-          H.noalias() += p.A.transpose() * p.A;
-          g.noalias() -= p.A.transpose() * p.b;
-        } else {
-          Mat Aw = p.A.transpose() * p.w;
-          H.noalias() += Aw * p.A;
-          g.noalias() -= Aw * p.b;
-        }
-      } else {
-        Mat Aw = p.A.transpose() * p.wrow.asDiagonal();
-        H.noalias() += Aw * p.A;
-        g.noalias() -= Aw * p.b;
-      }
-    }
-    if (reused) {
-      if (!haveN) {
-        N = null_space(stack_rows(parts.size(), nv_, [&](size_t i) -> const Mat & {
-                         return parts[i].A;
-                       }),
-                       rank_tol_);
-        haveN = true;
-      }
-      add_free_curvature(H, N);
-    }
-    return qp_.solve(k, H, g, nullptr, lb_, ub_, true);
-  }
-
-  // HierarchicalSolver.solve
-  Vec hierarchical_solve() {
-    skipped_.clear();
-    const int n = nv_;
-    const int L = static_cast<int>(parts_.size());
-    const int last = L - 1;
-    Vec x;
-    bool haveX = false, haveZ = false;
-    Mat Z, N;
-    long free_ = n;
-    for (int k = 0; k < L; ++k) {
-      const std::vector<Part> &parts = parts_[k];
-      if (parts.empty() || free_ == 0) continue;
-      long rows = 0;
-      for (const Part &p : parts) rows += p.A.rows();
-      bool haveN = false;
-      // the space left free: needed by the levels below, and by the last stage
-      // when fewer rows than free directions were given
-      const bool reused = k != last || (min_norm_ == 1 && rows < free_) || min_norm_ == 2;
-      if (!haveZ) {
-        x = first_level(k, parts, k != last, reused, N, haveN);
-        haveX = true;
-      } else {
-        Mat H = (free_ == 1) ? Mat::Constant(1, 1, eps_) : Mat(eps_ * Mat::Identity(free_, free_));
-        Vec g = eps_ * (Z.transpose() * x);
-        std::vector<Mat> AZs;
-        for (const Part &p : parts) {
-          Mat AZ = p.A * Z;
-          Mat Aw = p.per_row ? Mat(AZ.transpose() * p.wrow.asDiagonal()) : Mat(AZ.transpose() * p.w);
-          H.noalias() += Aw * AZ;
-          g.noalias() -= Aw * (p.b - p.A * x);
-          AZs.push_back(std::move(AZ));
-        }
-        if (reused) {
-          N = null_space(stack_rows(AZs.size(), Z.cols(), [&](size_t i) -> const Mat & {
-                           return AZs[i];
-                         }),
-                         rank_tol_);
-          haveN = true;
-          if (free_ > 1) add_free_curvature(H, N);  // (one free direction: solved exactly)
-        }
-        x = x + Z * subproblem(k, H, g, x, Z);
-      }
-      clip_into(x, lb_, ub_);
-      if (!std::isfinite(x.sum()))
-        throw NoSolution{"level " + std::to_string(k) +
-                             ": the solver returned a non-finite solution",
-                         k, "nan"};
-      if (reused) {
-        if (!haveN)
-          N = null_space(stack_rows(parts.size(), n, [&](size_t i) -> const Mat & {
-                           return parts[i].A;
-                         }),
-                         rank_tol_);
-        Z = haveZ ? Mat(Z * N) : N;
-        haveZ = true;
-        free_ = Z.cols();
-      } else {
-        free_ = 0;
-      }
-    }
-    if (!haveX) {
-      x = Vec::Zero(n);
-      clip_into(x, lb_, ub_);
-      Z = Mat::Identity(n, n);
-      free_ = n;
-      haveZ = true;
-    }
-    if (free_ && min_norm_ != 0) {
-      x = x + Z * subproblem(L, Mat::Identity(free_, free_), Z.transpose() * x, x, Z);
-      if (!x.allFinite())
-        throw NoSolution{"minimum-norm stage: non-finite solution", L, "nan"};
-      clip_into(x, lb_, ub_);
-    }
-    return x;
-  }
-
-  pinocchio::Model model_;
-  pinocchio::Data data_;
+  py::object model_obj_, data_obj_;  // kept alive: model_ and data_ live in them
+  const pinocchio::Model *model_ = nullptr;
+  pinocchio::Data *data_ = nullptr;
   int nv_ = 0;
-  double dt_;
-  double eps_ = 1e-10, rank_tol_ = 1e-9, free_curvature_ = 1e-6;
-  int min_norm_ = 1;  // 0 never, 1 auto, 2 always
-  Proxsuite qp_;
-  Mat eps_eye_;
+  Tick tick_;
+  Hierarchy solver_;
   std::vector<std::unique_ptr<Task>> tasks_;
   std::vector<std::vector<int>> levels_;
-  std::vector<std::string> joint_names_;
-  bool has_repulsion_ = false;
-  double beta_L_min_ = 0.1, beta_L_max_ = 0.3;
-  bool has_pos_ = false, has_vel_ = false;
-  Vec q_min_, q_max_, v_max_;
-  std::vector<int> limit_order_;
   bool needs_higher_ = false;
+  std::vector<std::unique_ptr<Limit>> limits_;
+  std::vector<int> stack_limits_;
+  std::vector<std::string> joint_names_;
+  bool has_beta_ = false;
+  double beta_L_min_ = 0.1, beta_L_max_ = 0.3;
+  py::object stack_ref_, robot_ref_;  // weak references
+  std::vector<py::object> watched_, items_;  // watch_structure
+  std::vector<Py_ssize_t> sizes_;
+  py::object empty_;  // the empty warnings list
+  // kinematics cache
+  bool kin_valid_ = false, kin_all_ = false;
+  std::vector<int> frames_;
+  Vec kin_q_;
+  py::object kin_qobj_;
+  // capsules
   std::unordered_map<std::string, int> link_index_;
+  std::unordered_map<PyObject *, int> link_ptr_;
+  std::vector<py::object> link_objs_;
   std::vector<int> cap_frame_, cap_link_;
   Mat cap_a_, cap_b_;
   Vec cap_r_;
   int n_links_ = 0;
   // per tick
-  Vec q_, lb_, ub_;
-  double beta_ = 1.0;
-  const std::vector<Pair> *pairs_ = nullptr;
+  Constraints cons_;
+  Vec lo_, hi_;
+  std::vector<RowBlock> Cs_;
+  std::vector<char> bad_;
   std::vector<std::string> warnings_;
-  std::vector<std::vector<Part>> parts_;
-  Mat higher_;
-  bool has_higher_ = false, higher_null_ok_ = false;
-  WideFactor higher_f_, level0_f_;
-  bool level0_svd_ = false;
-  Mat6x J6_;
-  std::vector<std::pair<int, std::string>> skipped_;
+  std::vector<Part> slots_;                  // per task
+  std::vector<std::vector<const Part *>> parts_;  // per level
+  WideFactor level0_;
+  bool level0_given_ = false;
   std::array<double, 4> timings_{};
-  std::vector<PoseWatch> pose_watch_;
-  std::vector<PostureWatch> posture_watch_;
+  bool profile_ = false;
+
+  // the steps' durations (us), when on
+  struct Clock {
+    explicit Clock(bool on) : on(on) {
+      if (on) t = std::chrono::steady_clock::now();
+    }
+    void lap(double &out) {
+      if (!on) return;
+      const auto now = std::chrono::steady_clock::now();
+      out = std::chrono::duration<double, std::micro>(now - t).count();
+      t = now;
+    }
+    bool on;
+    std::chrono::steady_clock::time_point t;
+  };
 };
 
 // ------------------------------------------------------------------ bindings
-
-static py::handle g_no_solution;  // wbc.errors.NoSolutionFound (kept for the process)
 
 static void raise_no_solution(const NoSolution &e) {
   py::object exc = g_no_solution(e.message, py::arg("level") = e.level,
@@ -1118,9 +716,13 @@ static std::string shape_str(const py::array &a) {
   return s + ")";
 }
 
-static Vec check_q(Engine &eng, const py::handle &q_obj) {
-  CArray q = CArray::ensure(q_obj);
-  if (!q) throw py::value_error("q must be an array of floats");
+// q as a float64 C array (the object itself when it is one), checked like Stack.solve
+static CArray check_q(const Engine &eng, const py::handle &q_obj) {
+  CArray q = as_carray(q_obj);
+  if (!q) {
+    PyErr_Clear();
+    throw py::value_error("q must be an array of floats");
+  }
   if (q.ndim() != 1 || q.shape(0) != eng.nv())
     throw py::value_error("q must have shape (" + std::to_string(eng.nv()) + ",), got " +
                           shape_str(q));
@@ -1130,7 +732,7 @@ static Vec check_q(Engine &eng, const py::handle &q_obj) {
     for (int i = 0; i < eng.nv(); ++i) s += (i ? ", " : "") + fmt_g(qv[i], 17);
     throw py::value_error("q has non-finite entries: " + s + "]");
   }
-  return qv;
+  return q;
 }
 
 static py::array_t<double> to_numpy(const Vec &x) {
@@ -1140,8 +742,19 @@ static py::array_t<double> to_numpy(const Vec &x) {
 }
 
 static void read_vec3(const py::handle &o, Vec3 &v) {
+  if (py::isinstance<py::array_t<double, py::array::c_style>>(o)) {  // no conversion
+    auto a = py::reinterpret_borrow<py::array>(o);
+    if (a.size() == 3) {
+      const double *d = static_cast<const double *>(a.data());
+      v = Vec3(d[0], d[1], d[2]);
+      return;
+    }
+  }
   CArray a = CArray::ensure(o);
-  if (!a || a.size() != 3) throw py::value_error("closest pair: a point/normal needs 3 values");
+  if (!a || a.size() != 3) {
+    PyErr_Clear();
+    throw py::value_error("closest pair: a point/normal needs 3 values");
+  }
   const double *d = a.data();
   v = Vec3(d[0], d[1], d[2]);
 }
@@ -1149,18 +762,13 @@ static void read_vec3(const py::handle &o, Vec3 &v) {
 static std::vector<Pair> read_pairs(const Engine &eng, const py::handle &pairs) {
   std::vector<Pair> out;
   if (pairs.is_none()) return out;
-  const auto &idx = eng.link_index();
-  // interned once and kept for the process (no destructor at interpreter exit)
-  static py::handle s_frame = PyUnicode_InternFromString("frame_id"),
-                    s_link = PyUnicode_InternFromString("link"),
-                    s_pr = PyUnicode_InternFromString("p_robot"),
-                    s_d = PyUnicode_InternFromString("distance"),
-                    s_n = PyUnicode_InternFromString("normal");
+  static py::handle s_frame = intern("frame_id"), s_link = intern("link"),
+                    s_pr = intern("p_robot"), s_d = intern("distance"), s_n = intern("normal");
+  if (PyList_Check(pairs.ptr()) || PyTuple_Check(pairs.ptr())) out.reserve(py::len(pairs));
   for (py::handle p : pairs) {
     Pair q;
     q.frame_id = p.attr(s_frame).cast<int>();
-    auto it = idx.find(p.attr(s_link).cast<std::string>());
-    q.link = it == idx.end() ? -1 : it->second;
+    q.link = eng.link_of(p.attr(s_link));
     read_vec3(p.attr(s_pr), q.p_robot);
     q.distance = p.attr(s_d).cast<double>();
     read_vec3(p.attr(s_n), q.normal);
@@ -1169,48 +777,128 @@ static std::vector<Pair> read_pairs(const Engine &eng, const py::handle &pairs) 
   return out;
 }
 
-// the tick with its pairs: q_ref (None or nv values) checked, NoSolution raised
-// as wbc's NoSolutionFound
-static py::array_t<double> solve_with(Engine &eng, const Vec &q, const std::vector<Pair> &pv,
-                                      py::handle q_ref) {
-  Vec qr;
-  const Vec *qrp = nullptr;
-  if (!q_ref.is_none()) {
-    CArray a = CArray::ensure(q_ref);
-    if (!a || a.size() != eng.nv()) throw py::value_error("q_ref has the wrong shape");
-    qr = Eigen::Map<const Vec>(a.data(), eng.nv());
-    qrp = &qr;
+static bool read_q_ref(const Engine &eng, py::handle q_ref, Vec &out) {
+  if (q_ref.is_none()) return false;
+  CArray a = CArray::ensure(q_ref);
+  if (!a || a.size() != eng.nv()) {
+    PyErr_Clear();
+    throw py::value_error("q_ref has the wrong shape");
   }
-  try {
-    return to_numpy(eng.solve(q, pv, qrp));
-  } catch (const NoSolution &e) {
-    raise_no_solution(e);
-  }
-  return {};
+  out = Eigen::Map<const Vec>(a.data(), eng.nv());
+  return true;
 }
 
-static py::array_t<double> py_solve(Engine &eng, py::handle q_obj, py::handle pairs,
-                                    py::handle q_ref) {
-  Vec q = check_q(eng, q_obj);
-  eng.sync(q);
+// one tick with its pairs, reported to the Python objects, NoSolution raised as
+// wbc's NoSolutionFound
+static py::array_t<double> tick(Engine &eng, const CArray &q, const std::vector<Pair> &pv,
+                                py::handle pairs_obj, py::handle q_ref) {
+  Vec qr;
+  const bool has_ref = read_q_ref(eng, q_ref, qr);
+  Eigen::Map<const Vec> qv(q.data(), eng.nv());
+  Vec x;
+  try {
+    x = eng.solve(qv, q, pv, has_ref ? &qr : nullptr);
+  } catch (const NoSolution &e) {
+    eng.write_back(pairs_obj);
+    raise_no_solution(e);
+  } catch (...) {
+    eng.write_back(pairs_obj);
+    throw;
+  }
+  eng.write_back(pairs_obj);
+  return to_numpy(x);
+}
+
+// Stack.solve: the tick, or (the stack's levels, limits or solver changed) the
+// stack's own rebuild and tick (Stack._rebuild_and_solve)
+static py::object py_solve(Engine &eng, py::handle q_obj, py::handle pairs, py::handle q_ref) {
+  static py::handle s_rebuild = intern("_rebuild_and_solve");
+  if (eng.structure_changed()) return eng.stack().attr(s_rebuild)(q_obj, pairs, q_ref);
+  CArray q = check_q(eng, q_obj);
   std::vector<Pair> pv = read_pairs(eng, pairs);
-  return solve_with(eng, q, pv, q_ref);
+  return tick(eng, q, pv, pairs, q_ref);
 }
 
 // closest pairs from obstacle points, then the tick: nothing per pair in Python
 static py::array_t<double> py_solve_points(Engine &eng, py::handle q_obj, CArray points,
                                            bool per_link, double max_distance, long max_pairs,
                                            py::handle q_ref) {
-  Vec q = check_q(eng, q_obj);
-  eng.sync(q);
+  if (eng.structure_changed())
+    throw py::value_error("the stack's levels, limits or solver changed: rebuild its engine "
+                          "(stack.use_engine) before solve_points");
+  CArray q = check_q(eng, q_obj);
   if (points.ndim() != 2 || points.shape(1) != 3)
     throw py::value_error("points must have shape (N, 3)");
   Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> P(
       points.data(), points.shape(0), 3);
-  eng.update_kinematics(q);
+  Eigen::Map<const Vec> qv(q.data(), eng.nv());
+  eng.update_kinematics(qv, q);
   std::vector<Pair> pv = eng.closest_pairs(P, per_link, max_distance);
   if (max_pairs >= 0 && (long)pv.size() > max_pairs) pv.resize(max_pairs);
-  return solve_with(eng, q, pv, q_ref);
+  return tick(eng, q, pv, py::list(), q_ref);
+}
+
+static void py_update(Engine &eng, py::handle q_obj) {
+  CArray q = check_q(eng, q_obj);
+  eng.update_kinematics(Eigen::Map<const Vec>(q.data(), eng.nv()), q, true);
+}
+
+// Ticks run in C++ with perfect tracking (A30): at q_k the pose task's target
+// is targets[k] (4 x 4, world) with velocity velocities[k] (6, or none), the
+// command q'_k is solved (Stack.step: on NoSolution, hold with q'_k = 0),
+// every limit is told the command, and q_{k+1} = q_k + q'_k dt.  Returns
+// (q (N+1, nv), q' (N, nv), ok (N)).
+static py::tuple py_rollout(Engine &eng, py::handle q0_obj, int pose_id, CArray targets,
+                            py::object velocities) {
+  CArray q0 = check_q(eng, q0_obj);
+  PoseTask *pose = eng.pose_task(pose_id);
+  if (!pose) throw py::value_error("not a pose task");
+  if (targets.ndim() != 3 || targets.shape(1) != 4 || targets.shape(2) != 4)
+    throw py::value_error("targets must have shape (N, 4, 4)");
+  const py::ssize_t N = targets.shape(0), nv = eng.nv();
+  CArray vel;
+  const bool has_vel = !velocities.is_none();
+  if (has_vel) {
+    vel = CArray::ensure(velocities);
+    if (!vel || vel.ndim() != 2 || vel.shape(0) != N || vel.shape(1) != 6) {
+      PyErr_Clear();
+      throw py::value_error("velocities must have shape (N, 6)");
+    }
+  }
+  py::array_t<double> Q(std::vector<py::ssize_t>{N + 1, nv}), QD(std::vector<py::ssize_t>{N, nv});
+  py::array_t<bool> ok(static_cast<py::ssize_t>(N));
+  double *Qp = Q.mutable_data(), *QDp = QD.mutable_data();
+  bool *okp = ok.mutable_data();
+  Eigen::Map<Vec>(Qp, nv) = Eigen::Map<const Vec>(q0.data(), nv);
+  const std::vector<Pair> none;
+  const double *T = targets.data();
+  {  // the Python objects' inputs, read once (nothing else runs until the end)
+    Eigen::Map<const Vec> q(q0.data(), nv);
+    eng.update_kinematics(q, q0);
+    eng.prepare(q);
+    eng.sync_inputs();
+  }
+  for (py::ssize_t k = 0; k < N; ++k) {
+    const double *Tk = T + 16 * k;
+    Eigen::Matrix3d R;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) R(i, j) = Tk[4 * i + j];
+    pose->set_target(SE3(R, Vec3(Tk[3], Tk[7], Tk[11])), has_vel ? vel.data() + 6 * k : nullptr);
+    Eigen::Map<Vec> q(Qp + nv * k, nv), qn(Qp + nv * (k + 1), nv), qd(QDp + nv * k, nv);
+    py::array_t<double> qobj(nv);  // robot._q of this tick
+    std::copy(q.data(), q.data() + nv, qobj.mutable_data());
+    try {
+      qd = eng.solve(q, qobj, none, nullptr, false);
+      okp[k] = true;
+    } catch (const NoSolution &) {
+      qd.setZero();
+      okp[k] = false;
+    }
+    eng.command_sent(qd);
+    qn = q + qd * eng.dt();
+  }
+  eng.write_back(py::list(), true);
+  return py::make_tuple(Q, QD, ok);
 }
 
 }  // namespace wbc_native
@@ -1223,35 +911,48 @@ PYBIND11_MODULE(_wbc_native, m) {
   m.attr("EIGEN_VERSION") = std::to_string(EIGEN_WORLD_VERSION) + "." +
                             std::to_string(EIGEN_MAJOR_VERSION) + "." +
                             std::to_string(EIGEN_MINOR_VERSION);
+  m.def("same_model", [](py::handle a, py::handle b) {
+    // whether two pin.Model objects hold the same C++ object (tests)
+    return py_model(a.ptr()) != nullptr && py_model(a.ptr()) == py_model(b.ptr());
+  });
   py::class_<Engine>(m, "Engine")
-      .def(py::init<const std::string &, double>(), py::arg("model_text"), py::arg("dt"))
+      .def(py::init<py::object, py::object, double>(), py::arg("model"), py::arg("data"),
+           py::arg("dt"))
       .def_property_readonly("nv", &Engine::nv)
       .def("set_solver", &Engine::set_solver)
+      .def("set_proxsuite", &Engine::set_proxsuite)
+      .def("set_python_backend", &Engine::set_python_backend)
       .def("set_dt", &Engine::set_dt)
       .def("reset", &Engine::reset)
       .def("set_joint_names", &Engine::set_joint_names)
+      .def("set_beta", &Engine::set_beta)
+      .def("set_owner", &Engine::set_owner)
+      .def("watch_structure", &Engine::watch_structure)
+      .def_property_readonly("structure_changed", &Engine::structure_changed)
       .def("new_level", &Engine::new_level)
       .def("add_pose", &Engine::add_pose)
       .def("add_posture", &Engine::add_posture)
       .def("add_repulsion", &Engine::add_repulsion)
-      .def("set_reference", &Engine::set_reference)
-      .def("set_pose_target", &Engine::set_pose_target)
-      .def("set_pose_buffers", &Engine::set_pose_buffers)
-      .def("set_limits", &Engine::set_limits)
-      .def("set_limit_order", &Engine::set_limit_order)
+      .def("add_position_limit", &Engine::add_position_limit)
+      .def("add_velocity_limit", &Engine::add_velocity_limit)
+      .def("add_acceleration_limit", &Engine::add_acceleration_limit)
+      .def("add_collision_damper", &Engine::add_collision_damper)
       .def("set_links", &Engine::set_links)
+      .def("add_link_names", &Engine::add_link_names)
       .def("set_capsules", &Engine::set_capsules)
-      .def("set_needs_higher", &Engine::set_needs_higher)
-      .def("watch_pose", &Engine::watch_pose)
-      .def("watch_posture", &Engine::watch_posture)
+      .def("set_frames", &Engine::set_frames)
       .def_property_readonly("beta", &Engine::beta)
       .def_property_readonly("warnings", &Engine::warnings)
       .def_property_readonly("last_iterations", &Engine::last_iterations)
       .def_property_readonly("skipped", &Engine::skipped)
       .def_property_readonly("timings", &Engine::timings)
-      .def("frame_pose", &Engine::frame_pose)
-      .def("solve", &py_solve, py::arg("q"), py::arg("pairs"), py::arg("q_ref"))
+      .def("set_profile", &Engine::set_profile)
+      .def("update", &py_update, py::arg("q"))
+      .def("solve", &py_solve, py::arg("q"), py::arg("pairs") = py::tuple(),
+           py::arg("q_ref") = py::none())
       .def("solve_points", &py_solve_points, py::arg("q"), py::arg("points"),
            py::arg("per_link"), py::arg("max_distance"), py::arg("max_pairs"),
-           py::arg("q_ref"));
+           py::arg("q_ref"))
+      .def("rollout", &py_rollout, py::arg("q0"), py::arg("pose"), py::arg("targets"),
+           py::arg("velocities"));
 }

@@ -1,0 +1,209 @@
+"""The limits beyond the position and velocity boxes, native equal to Python:
+the joint acceleration limit with braking (``tasks/carry.yaml``) and the
+collision damper (its rows on the first level and in the levels below), at
+β 0, between and 1, with the limits active and inactive; the same warnings
+(relaxed acceleration bounds, joints beyond their position limits), the same
+``relaxed`` and ``previous`` on the limit objects.
+
+Every tick starts both engines cold (see test_avoid_equivalence): where a limit
+binds on the first level, proxsuite's answer along the pose task's null
+direction (curvature ε = 1e-10) carries rounding amplified beyond 1e-9 on a
+few ticks, so those may differ up to 1e-6 (at most 2 % of them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbc.errors import NoSolutionFound
+from wbc.limits import CollisionDamper, JointAccelerationLimit
+from wbc.native.testing import pairs_at, pairs_for, qp_ran, random_case, tick_both, twins
+from wbc.tasks.base import TickContext
+
+TOL = 1e-9
+QP_TOL = 1e-6
+
+REGIMES = {"beta 0": (0.02, 0.09), "beta between": (0.12, 0.45), "beta 1": (0.52, 0.8)}
+
+
+def _acc(stack) -> JointAccelerationLimit:
+    return next(lim for lim in stack.limits if isinstance(lim, JointAccelerationLimit))
+
+
+class Diffs:
+    """Command differences, closed-form ticks apart from those where a QP ran."""
+
+    def __init__(self) -> None:
+        self.closed: list[float] = []
+        self.qp: list[float] = []
+
+    def add(self, a, ca, cb) -> None:
+        (self.qp if qp_ran(a) else self.closed).append(float(np.max(np.abs(ca.q_dot - cb.q_dot))))
+
+    def check(self) -> None:
+        if self.closed:
+            assert max(self.closed) < TOL, max(self.closed)
+        if self.qp:
+            qp = np.array(self.qp)
+            assert qp.max() < QP_TOL, qp.max()
+            assert np.mean(qp > TOL) <= 0.02, np.sort(qp)[-10:]
+
+
+@pytest.fixture(scope="module")
+def carry(request):
+    return twins(request.config.rootpath / "tasks" / "carry.yaml")
+
+
+@pytest.mark.parametrize("regime", list(REGIMES))
+def test_acceleration_limit_sequences(carry, regime):
+    """Ticks in sequence from rest, each engine centring its bound on its own
+    previous command: far targets that the bound ramps towards (active), near
+    ones (inactive), an obstacle at β 0, between or 1."""
+    a, b = carry
+    rng = np.random.default_rng([3, len(regime)])
+    for s in (a, b):
+        _acc(s).reset()
+    diffs, active = Diffs(), 0
+    for k in range(120):
+        far = k % 3 != 0
+        case = random_case(rng, a, outside=-0.05, target_step=0.15 if far else 0.002)
+        pairs = pairs_at(a, case.q, rng.uniform(*REGIMES[regime], 2), rng)
+        prev = _acc(a).previous.copy()
+        ca, cb = tick_both(a, b, case, pairs, cold=True)
+        assert ca.ok and cb.ok and ca.beta == cb.beta
+        assert ca.warnings == cb.warnings and _acc(a).relaxed == _acc(b).relaxed
+        diffs.add(a, ca, cb)
+        np.testing.assert_allclose(_acc(b).previous, cb.q_dot, atol=0, rtol=0)
+        step = _acc(a).a_max * a.dt
+        active += bool(np.any(np.isclose(np.abs(ca.q_dot - prev), step, atol=1e-9)))
+    diffs.check()
+    assert active > 30, active
+    if regime == "beta 0":
+        assert ca.beta == 0.0
+    elif regime == "beta 1":
+        assert ca.beta == 1.0
+
+
+def test_acceleration_limit_relaxed_and_braking(carry):
+    """Previous commands the position and velocity limits no longer allow, and
+    joints at their limits at speed (braking): the same box, the same relaxed
+    joints and warnings."""
+    a, b = carry
+    rng = np.random.default_rng(4)
+    robot = a.robot
+    diffs, relaxed, beyond = Diffs(), 0, 0
+    for _ in range(150):
+        case = random_case(rng, a, outside=0.03, target_step=0.05)
+        prev = rng.uniform(-1.5, 1.5, robot.nv) * robot.limits.v_max
+        for s in (a, b):
+            _acc(s).command_sent(prev)
+        ca, cb = tick_both(a, b, case, [], cold=True)
+        assert ca.ok and cb.ok
+        assert ca.warnings == cb.warnings
+        assert _acc(a).relaxed == _acc(b).relaxed
+        relaxed += bool(_acc(a).relaxed)
+        beyond += any("beyond its position limit" in w for w in ca.warnings)
+        diffs.add(a, ca, cb)
+    diffs.check()
+    assert relaxed > 30 and beyond > 5, (relaxed, beyond)
+
+
+def test_acceleration_limit_rollout_equal(carry):
+    """A closed loop, each engine integrating its own commands (A30): they stay
+    together while the bound ramps every joint."""
+    a, b = carry
+    rng = np.random.default_rng(5)
+    case = random_case(rng, a, outside=-0.2, moving=False, target_step=0.1)
+    qa = qb = case.q.copy()
+    for s in (a, b):
+        _acc(s).reset()
+        s.pose.set_target(case.target)
+    for _ in range(100):
+        ca, cb = a.step(qa), b.step(qb)
+        assert ca.ok and cb.ok
+        qa, qb = ca.q_target, cb.q_target
+    assert np.max(np.abs(qa - qb)) < 1e-8
+
+
+DAMPED = """
+robot: ROBOT
+levels:
+  - tasks:
+      - type: {top}
+  - tasks:
+      - type: repulsion
+        weight: 1 - beta
+        L_max: 0.5
+      - type: posture
+        weight: beta
+constraints:
+  - type: joint_position
+  - type: joint_velocity
+  - type: collision_damper
+    L_influence: 0.3
+    L_security: 0.03
+    xi: {xi}
+"""
+
+
+def _damper_binds(stack, case, pairs, q_dot) -> bool:
+    lim = next(x for x in stack.limits if isinstance(x, CollisionDamper))
+    stack.robot.update(case.q)
+    rows = lim.rows(stack.robot, TickContext(stack.dt, pairs))
+    return rows is not None and bool(np.min(rows[0] @ q_dot - rows[1]) < 1e-7)
+
+
+@pytest.mark.parametrize("top", ["pose", "posture"])
+@pytest.mark.parametrize("regime", list(REGIMES))
+def test_collision_damper(stack_yaml, top, regime):
+    """The damper's rows n^T J_o q' >= -ξ (L - L_s)/(L_i - L_s): on the first
+    level (with the pose task: its closed form checked against them; with a
+    posture task: in its QP) and on the second (rows [Z; C Z] of the null-space
+    problem); pairs approaching fast enough that they bind on many ticks."""
+    a, b = twins(stack_yaml(DAMPED.format(top=top, xi=0.02)))
+    rng = np.random.default_rng([len(top), len(regime)])
+    diffs, binds = Diffs(), 0
+    for _ in range(80):
+        case = random_case(rng, a, outside=-0.1, target_step=0.1)
+        pairs = pairs_at(a, case.q, rng.uniform(*REGIMES[regime], 3), rng)
+        ca, cb = tick_both(a, b, case, pairs, cold=True)
+        assert ca.ok == cb.ok and ca.beta == cb.beta and ca.warnings == cb.warnings
+        if ca.ok:
+            diffs.add(a, ca, cb)
+            binds += _damper_binds(a, case, pairs, ca.q_dot)
+    diffs.check()
+    if regime == "beta 1":   # every pair beyond L_i = 0.3: no rows
+        assert binds == 0
+    else:
+        assert binds > 5, binds
+
+
+def test_collision_damper_from_points(stack_yaml):
+    """Closest pairs computed natively from obstacle points feed the damper too
+    (the same command, or the same NoSolutionFound)."""
+    a, b = twins(stack_yaml(DAMPED.format(top="pose", xi=0.05)))
+    rng = np.random.default_rng(7)
+    nat = b._native
+
+    def outcome(f, *args, **kw):
+        nat.reset()
+        try:
+            return f(*args, **kw)
+        except NoSolutionFound as exc:
+            return str(exc)
+
+    solved = 0
+    for _ in range(40):
+        case = random_case(rng, a, outside=-0.1, n_points=20, spread=0.2)
+        pairs = pairs_for(a, case, max_distance=0.5)
+        b.pose.set_target(case.target, case.velocity)
+        x_pairs = outcome(b.solve, case.q, pairs)
+        x_pts = outcome(nat.solve_points, case.q, case.points, max_distance=0.5)
+        assert type(x_pairs) is type(x_pts)
+        if isinstance(x_pts, str):
+            assert x_pts.split(" after")[0] == x_pairs.split(" after")[0]
+        else:
+            solved += 1
+            assert np.max(np.abs(x_pts - x_pairs)) < 1e-9
+    assert solved > 20

@@ -1,0 +1,406 @@
+// The strict-priority solve of the compiled tick: wbc/qp/hierarchy.py line by
+// line (the first-level closed form when no limit binds, lower levels in the
+// null space of the levels above, the exact 1-D interval level, every other
+// QP's unconstrained optimum when no constraint binds, the
+// minimum-norm stage, a level skipped when the backend fails twice), over a
+// QP backend: proxsuite's C++ dense API here, or any wbc.qp backend through a
+// Python callback (engine.cpp: PythonBackend).
+#pragma once
+
+#include "common.hpp"
+
+#include <proxsuite/proxqp/dense/dense.hpp>
+
+#include <algorithm>
+#include <map>
+#include <memory>
+#include <string>
+#include <tuple>
+#include <vector>
+
+namespace wbc_native {
+
+// the hard constraints of a tick: lb <= x <= ub, l <= C x <= u (no rows when C is empty)
+struct Constraints {
+  Vec lb, ub;
+  Mat C;
+  Vec l, u;
+  long n_in() const { return C.rows(); }
+};
+
+// One level's QP: min 1/2 x^T H x + g^T x s.t. [lb <= x <= ub] and [l <= C x <= u]
+// (wbc.qp.backends.Backend.solve with no equalities); throws NoSolution.
+class QPBackend {
+ public:
+  virtual ~QPBackend() = default;
+  // lb, ub null: no box; C null: no rows
+  virtual Vec solve(int level, const Mat &H, const Vec &g, const Mat *C, const Vec *l,
+                    const Vec *u, const Vec *lb, const Vec *ub) = 0;
+  virtual void reset() {}
+  long last_iterations = 0;
+};
+
+inline const char *status_name(proxsuite::proxqp::QPSolverOutput s) {
+  using proxsuite::proxqp::QPSolverOutput;
+  switch (s) {
+    case QPSolverOutput::PROXQP_SOLVED: return "PROXQP_SOLVED";
+    case QPSolverOutput::PROXQP_MAX_ITER_REACHED: return "PROXQP_MAX_ITER_REACHED";
+    case QPSolverOutput::PROXQP_PRIMAL_INFEASIBLE: return "PROXQP_PRIMAL_INFEASIBLE";
+    case QPSolverOutput::PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE:
+      return "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE";
+    case QPSolverOutput::PROXQP_DUAL_INFEASIBLE: return "PROXQP_DUAL_INFEASIBLE";
+    default: return "PROXQP_NOT_RUN";
+  }
+}
+
+// wbc.qp.backends.ProxsuiteBackend: one dense QP per (level, n, n_eq, n_in, box),
+// created with init, then update-d and warm-started from its previous result.
+class ProxsuiteBackend : public QPBackend {
+ public:
+  using QP = proxsuite::proxqp::dense::QP<double>;
+  double eps_abs = 1e-9, eps_rel = 0.0;
+  long max_iter = 200;
+
+  Vec solve(int level, const Mat &H, const Vec &g, const Mat *C, const Vec *l, const Vec *u,
+            const Vec *lb, const Vec *ub) override {
+    namespace px = proxsuite;
+    const long n = H.rows();
+    const long n_in = C ? C->rows() : 0;
+    const bool box = lb != nullptr;
+    auto key = std::make_tuple(level, n, 0L, n_in, box);
+    auto it = qps_.find(key);
+    const bool first = it == qps_.end();
+    QP *qp;
+    if (first) {
+      auto obj = std::make_unique<QP>(n, 0, n_in, box);
+      obj->settings.eps_abs = eps_abs;
+      obj->settings.eps_rel = eps_rel;
+      obj->settings.max_iter = max_iter;
+      obj->settings.verbose = false;
+      qp = obj.get();
+      qps_[key] = std::move(obj);
+    } else {
+      qp = it->second.get();
+    }
+    const auto no = px::nullopt;
+    if (n_in && box) {
+      if (first) qp->init(H, g, no, no, *C, *l, *u, *lb, *ub);
+      else qp->update(H, g, no, no, *C, *l, *u, *lb, *ub);
+    } else if (n_in) {
+      if (first) qp->init(H, g, no, no, *C, *l, *u);
+      else qp->update(H, g, no, no, *C, *l, *u);
+    } else if (box) {
+      if (first) qp->init(H, g, no, no, no, no, no, *lb, *ub);
+      else qp->update(H, g, no, no, no, no, no, *lb, *ub);
+    } else {
+      if (first) qp->init(H, g, no, no, no, no, no);
+      else qp->update(H, g, no, no, no, no, no);
+    }
+    qp->solve();
+    if (first)
+      qp->settings.initial_guess =
+          proxsuite::proxqp::InitialGuessStatus::WARM_START_WITH_PREVIOUS_RESULT;
+    const auto &info = qp->results.info;
+    last_iterations = info.iter;
+    if (info.status != proxsuite::proxqp::QPSolverOutput::PROXQP_SOLVED) {
+      std::string msg = "level " + std::to_string(level) + ": proxsuite returned " +
+                        status_name(info.status) + " after " + std::to_string(info.iter) +
+                        " iterations (primal residual " + fmt_g(info.pri_res, 3) + ")";
+      std::string st = status_name(info.status);
+      qps_.erase(key);  // a failed warm start can poison the next tick
+      throw NoSolution{msg, level, st};
+    }
+    return qp->results.x;
+  }
+
+  void reset() override { qps_.clear(); }
+
+ private:
+  std::map<std::tuple<int, long, long, long, bool>, std::unique_ptr<QP>> qps_;
+};
+
+// wbc.qp.hierarchy._unconstrained: argmin 1/2 x^T H x + g^T x (H positive definite);
+// llt: the factorisation's workspace
+inline bool unconstrained(const Mat &H, const Vec &g, Vec &x, Eigen::LLT<Mat> &llt) {
+  llt.compute(H);
+  if (llt.info() != Eigen::Success) return false;
+  x = -g;
+  llt.solveInPlace(x);
+  return true;
+}
+
+// wbc.qp.hierarchy._interval_qp: exact argmin 1/2 h z^2 + g z, lo <= r z <= up
+inline double interval_qp(double h, double g, const Eigen::Ref<const Vec> &r, const Vec &lo,
+                          const Vec &up) {
+  double zlo = -kInf, zhi = kInf;
+  for (Eigen::Index i = 0; i < r.size(); ++i) {
+    double ri = r[i], a, b;
+    if (ri > 1e-12) {
+      a = lo[i] / ri;
+      b = up[i] / ri;
+    } else if (ri < -1e-12) {
+      a = up[i] / ri;
+      b = lo[i] / ri;
+    } else {
+      continue;
+    }
+    if (a > zlo) zlo = a;
+    if (b < zhi) zhi = b;
+  }
+  zlo = std::min(zlo, 0.0);  // Python's min(zlo, 0.0): returns zlo unless 0.0 < zlo
+  zhi = std::max(zhi, 0.0);
+  double z = -g / h;
+  return z < zlo ? zlo : (z > zhi ? zhi : z);
+}
+
+// One block of a level's rows: A x ~ b with a scalar weight w, or per-row
+// weights wrow; G = A^T A when the Jacobian is constant (wbc.qp.hierarchy.Level.parts).
+struct Part {
+  Mat A;
+  Vec b;
+  double w = 1.0;
+  bool per_row = false;
+  Vec wrow;
+  const Mat *G = nullptr;
+};
+
+// wbc.qp.hierarchy.HierarchicalSolver
+class Hierarchy {
+ public:
+  double eps = 1e-10, rank_tol = 1e-9, free_curvature = 1e-6;
+  int min_norm = 1;  // 0 never, 1 auto, 2 always
+  std::unique_ptr<QPBackend> backend;
+  std::vector<std::pair<int, std::string>> skipped;  // SolveInfo.skipped
+
+  // levels: each level's parts; level0: the first level's factorisation when the
+  // caller has it (Level.svd); cons: the hard constraints
+  Vec solve(const std::vector<std::vector<const Part *>> &levels, const WideFactor *level0,
+            const Constraints &cons) {
+    skipped.clear();
+    const long n = cons.lb.size();
+    const int L = static_cast<int>(levels.size());
+    const int last = L - 1;
+    Vec x;
+    bool haveX = false, haveZ = false;
+    Mat Z, N;
+    long free_ = n;
+    std::vector<Mat> AZs;
+    for (int k = 0; k < L; ++k) {
+      const std::vector<const Part *> &parts = levels[k];
+      if (parts.empty() || free_ == 0) continue;
+      long rows = 0;
+      for (const Part *p : parts) rows += p->A.rows();
+      // the space left free: needed by the levels below, and by the last stage
+      // when fewer rows than free directions were given
+      const bool reused = k != last || (min_norm == 1 && rows < free_) || min_norm == 2;
+      bool haveN = false;
+      if (!haveZ) {
+        x = first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN);
+        haveX = true;
+      } else {
+        Mat H = (free_ == 1) ? Mat::Constant(1, 1, eps) : Mat(eps * Mat::Identity(free_, free_));
+        Vec g = eps * (Z.transpose() * x);
+        AZs.clear();
+        for (const Part *p : parts) {
+          Mat AZ = p->A * Z;
+          Mat Aw = p->per_row ? Mat(AZ.transpose() * p->wrow.asDiagonal())
+                              : Mat(AZ.transpose() * p->w);
+          H.noalias() += Aw * AZ;
+          g.noalias() -= Aw * (p->b - p->A * x);
+          AZs.push_back(std::move(AZ));
+        }
+        if (reused) {
+          N = null_space(stack_rows(AZs), rank_tol);
+          haveN = true;
+          if (free_ > 1) add_free_curvature(H, N);  // (one free direction: solved exactly)
+        }
+        x = x + Z * subproblem(k, H, g, x, Z, cons);
+      }
+      clip_into(x, cons.lb, cons.ub);  // the next levels start exactly inside the box
+      if (!std::isfinite(x.sum()))
+        throw NoSolution{"level " + std::to_string(k) +
+                             ": the solver returned a non-finite solution",
+                         k, "nan"};
+      if (reused) {
+        if (!haveN) N = null_space(stack_rows(parts), rank_tol);
+        Z = haveZ ? Mat(Z * N) : N;
+        haveZ = true;
+        free_ = Z.cols();
+      } else {
+        free_ = 0;
+      }
+    }
+    if (!haveX) {
+      x = Vec::Zero(n);
+      clip_into(x, cons.lb, cons.ub);
+      Z = Mat::Identity(n, n);
+      free_ = n;
+      haveZ = true;
+    }
+    if (free_ && min_norm != 0) {
+      x = x + Z * subproblem(L, Mat::Identity(free_, free_), Z.transpose() * x, x, Z, cons);
+      if (!x.allFinite()) throw NoSolution{"minimum-norm stage: non-finite solution", L, "nan"};
+      clip_into(x, cons.lb, cons.ub);
+    }
+    return x;
+  }
+
+ private:
+  // HierarchicalSolver._subproblem: min 1/2 z^T H z + g^T z, the hard constraints on x + Z z
+  Vec subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const Mat &Z,
+                 const Constraints &cons) {
+    const long m = Z.cols();
+    const long nz = Z.rows(), ni = cons.n_in();
+    const Mat *R = &Z;
+    Vec lo, up;
+    if (ni) {
+      R_.resize(nz + ni, m);
+      R_.topRows(nz) = Z;
+      R_.bottomRows(ni) = cons.C * Z;
+      R = &R_;
+      const Vec Cx = cons.C * x;
+      lo.resize(nz + ni);
+      up.resize(nz + ni);
+      lo << cons.lb - x, cons.l - Cx;
+      up << cons.ub - x, cons.u - Cx;
+    } else {
+      lo = cons.lb - x;
+      up = cons.ub - x;
+    }
+    if (m == 1) return Vec::Constant(1, interval_qp(H(0, 0), g[0], R->col(0), lo, up));
+    Vec z;
+    if (unconstrained(H, g, z, llt_)) {
+      const Vec Rz = *R * z;
+      bool ok = true;
+      for (Eigen::Index i = 0; i < Rz.size() && ok; ++i) ok = Rz[i] >= lo[i] && Rz[i] <= up[i];
+      if (ok) {  // no constraint binds: exact
+        backend->last_iterations = 0;
+        return z;
+      }
+    }
+    try {
+      return backend->solve(k, H, g, R, &lo, &up, nullptr, nullptr);
+    } catch (const NoSolution &) {
+    }
+    try {  // the backend dropped its warm start: once more from a cold start
+      return backend->solve(k, H, g, R, &lo, &up, nullptr, nullptr);
+    } catch (const NoSolution &e) {
+      skipped.emplace_back(k, e.message);  // z = 0 is feasible: keep the levels above
+      return Vec::Zero(m);
+    }
+  }
+
+  static bool inside(const Vec &x, const Constraints &cons) {
+    for (Eigen::Index i = 0; i < x.size(); ++i)
+      if (!(x[i] >= cons.lb[i] && x[i] <= cons.ub[i])) return false;
+    if (cons.n_in()) {
+      const Vec Cx = cons.C * x;
+      for (Eigen::Index i = 0; i < Cx.size(); ++i)
+        if (!(Cx[i] >= cons.l[i] && Cx[i] <= cons.u[i])) return false;
+    }
+    return true;
+  }
+
+  // the rows of a level's blocks, stacked
+  static Mat stack_rows(const std::vector<Mat> &B) {
+    if (B.size() == 1) return B[0];
+    long total = 0;
+    for (const Mat &b : B) total += b.rows();
+    Mat M(total, B[0].cols());
+    long r = 0;
+    for (const Mat &b : B) {
+      M.middleRows(r, b.rows()) = b;
+      r += b.rows();
+    }
+    return M;
+  }
+  static Mat stack_rows(const std::vector<const Part *> &parts) {
+    if (parts.size() == 1) return parts[0]->A;
+    long total = 0;
+    for (const Part *p : parts) total += p->A.rows();
+    Mat M(total, parts[0]->A.cols());
+    long r = 0;
+    for (const Part *p : parts) {
+      M.middleRows(r, p->A.rows()) = p->A;
+      r += p->A.rows();
+    }
+    return M;
+  }
+
+  // HierarchicalSolver._free_curvature: H += mu N N^T, mu = free_curvature max(diag H)
+  void add_free_curvature(Mat &H, const Mat &N) const {
+    if (N.cols() == 0 || !(free_curvature > 0)) return;
+    const double mu = free_curvature * H.diagonal().maxCoeff();
+    H.noalias() += mu * (N * N.transpose());
+  }
+
+  // HierarchicalSolver._first_level
+  Vec first_level(int k, const std::vector<const Part *> &parts, bool need_null, bool reused,
+                  const WideFactor *given, const Constraints &cons, Mat &N, bool &haveN) {
+    haveN = false;
+    const Part &p0 = *parts[0];
+    const long n = cons.lb.size();
+    const bool svd_tried = need_null && parts.size() == 1 && p0.A.rows() < n && !p0.per_row;
+    if (svd_tried) {
+      WideFactor own;
+      if (!given) own = factor_wide(p0.A, rank_tol);
+      const WideFactor &f = given ? *given : own;
+      N = f.N;
+      haveN = true;
+      Vec x = wide_least_squares(f, p0.b, eps / p0.w);
+      if (inside(x, cons)) {
+        backend->last_iterations = 0;
+        return x;
+      }
+    }
+    Mat &H = H0_;  // (workspace: no allocation tick to tick)
+    Vec &g = g0_;
+    H.setIdentity(n, n);
+    H *= eps;
+    g.setZero(n);
+    for (const Part *pp : parts) {
+      const Part &p = *pp;
+      if (!p.per_row) {
+        const bool unit = p.w == 1.0;
+        if (p.G) {
+          if (unit) H += *p.G; else H += p.w * *p.G;
+          if (unit) g -= p.A.transpose() * p.b; else g -= p.A.transpose() * (p.w * p.b);
+        } else if (unit) {  // (coefficient-wise products: no GEMM set-up for 6 x 7)
+          H.noalias() += p.A.transpose().lazyProduct(p.A);
+          g.noalias() -= p.A.transpose() * p.b;
+        } else {
+          Mat Aw = p.A.transpose() * p.w;
+          H.noalias() += Aw.lazyProduct(p.A);
+          g.noalias() -= Aw * p.b;
+        }
+      } else {
+        Mat Aw = p.A.transpose() * p.wrow.asDiagonal();
+        H.noalias() += Aw.lazyProduct(p.A);
+        g.noalias() -= Aw * p.b;
+      }
+    }
+    if (reused) {
+      if (!haveN) {
+        N = null_space(stack_rows(parts), rank_tol);
+        haveN = true;
+      }
+      add_free_curvature(H, N);
+    }
+    if (!svd_tried) {  // (after the SVD's point: the same point, already outside)
+      Vec x;
+      if (unconstrained(H, g, x, llt_) && inside(x, cons)) {
+        backend->last_iterations = 0;
+        return x;
+      }
+    }
+    const bool rows = cons.n_in() > 0;
+    return backend->solve(k, H, g, rows ? &cons.C : nullptr, rows ? &cons.l : nullptr,
+                          rows ? &cons.u : nullptr, &cons.lb, &cons.ub);
+  }
+
+  Mat R_, H0_;
+  Vec g0_;
+  Eigen::LLT<Mat> llt_;
+};
+
+}  // namespace wbc_native

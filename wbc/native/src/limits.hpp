@@ -1,0 +1,259 @@
+// The hard limits of the compiled tick: one class per wbc.limits class (the
+// Python code is the specification).  A limit gives a box lb <= q' <= ub
+// and/or rows l <= C q' <= u (rad/s) at the tick's state.
+#pragma once
+
+#include "common.hpp"
+#include "pyheld.hpp"
+#include "tasks.hpp"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace wbc_native {
+
+class Limit {
+ public:
+  virtual ~Limit() = default;
+  // read the Python limit object's per-tick inputs
+  virtual void sync() {}
+  // the box (lb, ub), or false
+  virtual bool box(Tick &, Vec &, Vec &) { return false; }
+  // rows (C, l, u), or false
+  virtual bool rows(Tick &, Mat &, Vec &, Vec &) { return false; }
+  // warnings of the last box / rows (Stack.constraints collects them first)
+  virtual const std::vector<std::string> *warnings() const { return nullptr; }
+  // after the tick: what the Python object reports (JointAccelerationLimit.relaxed);
+  // `commands`: also the commands command_sent was told from C++
+  virtual void write_back(bool /*commands*/) {}
+  // Limit.command_sent, for ticks run from C++ (a rollout)
+  virtual void command_sent(const Vec &) {}
+};
+
+// wbc.limits.base.back_at_limit_speed: where lb > ub the joint is sent back at
+// the limiting speed; returns whether joint i was so
+inline void back_at_limit_speed(Vec &lb, Vec &ub, std::vector<char> *bad = nullptr) {
+  if (bad) bad->assign(lb.size(), 0);
+  for (Eigen::Index i = 0; i < lb.size(); ++i) {
+    if (lb[i] > ub[i]) {
+      if (bad) (*bad)[i] = 1;
+      if (ub[i] < 0)
+        ub[i] = lb[i];
+      else
+        lb[i] = ub[i];
+    }
+  }
+}
+
+// wbc.limits.joint_position.JointPositionLimit: (q_min - q)/dt <= q' <= (q_max - q)/dt,
+// computed as q_min/dt - q/dt (the reference's rounding), q = q_ref or the measured joints
+class JointPositionLimit : public Limit {
+ public:
+  JointPositionLimit(Vec q_min, Vec q_max) : q_min(std::move(q_min)), q_max(std::move(q_max)) {}
+  bool box(Tick &t, Vec &lb, Vec &ub) override {
+    const Vec &q = t.q_base();
+    const double dt = t.dt;
+    lb.resize(q.size());
+    ub.resize(q.size());
+    for (Eigen::Index i = 0; i < q.size(); ++i) {
+      const double qd = q[i] / dt;
+      lb[i] = q_min[i] / dt - qd;
+      ub[i] = q_max[i] / dt - qd;
+    }
+    return true;
+  }
+  Vec q_min, q_max;
+};
+
+// wbc.limits.joint_velocity.JointVelocityLimit: |q'| <= scale v_max
+class JointVelocityLimit : public Limit {
+ public:
+  explicit JointVelocityLimit(Vec v_max) : v_max(std::move(v_max)) {}
+  bool box(Tick &, Vec &lb, Vec &ub) override {
+    lb = -v_max;
+    ub = v_max;
+    return true;
+  }
+  Vec v_max;
+};
+
+// wbc.limits.joint_acceleration._narrow: [lo, hi] ∩ [lo2, hi2]; where empty, the
+// point of [lo, hi] nearest to [lo2, hi2]; empty[i] says where it was
+inline void narrow(Vec &lo, Vec &hi, const Vec &lo2, const Vec &hi2, std::vector<char> &empty) {
+  const Eigen::Index n = lo.size();
+  empty.assign(n, 0);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double nlo = np_max(lo[i], lo2[i]), nhi = np_min(hi[i], hi2[i]);
+    if (nlo > nhi) {
+      empty[i] = 1;
+      nlo = hi2[i] < lo[i] ? lo[i] : hi[i];
+      nhi = nlo;
+    }
+    lo[i] = nlo;
+    hi[i] = nhi;
+  }
+}
+
+// wbc.limits.joint_acceleration.JointAccelerationLimit: |q' - q'_prev| <= a_max dt,
+// with braking before the position limits, intersected with the companions'
+// position and velocity box (always non-empty: position and velocity win over
+// braking, braking over acceleration).  q'_prev is the Python object's
+// ``previous`` (read every tick: Limit.command_sent rebinds it); ``relaxed``
+// and ``warnings`` are written back to it.
+class JointAccelerationLimit : public Limit {
+ public:
+  JointAccelerationLimit(Vec a_max, bool braking, Vec q_min, Vec q_max, Vec v_max,
+                         std::vector<Limit *> companions, std::vector<std::string> joint_names,
+                         py::object obj)
+      : a_max_(std::move(a_max)), braking_(braking), q_min_(std::move(q_min)),
+        q_max_(std::move(q_max)), v_max_(std::move(v_max)), companions_(std::move(companions)),
+        names_(std::move(joint_names)), obj_(std::move(obj)) {
+    previous_own_ = Vec::Zero(a_max_.size());
+  }
+
+  void sync() override {
+    static py::handle s_prev = intern("previous");
+    previous_.refresh(py::object(obj_.attr(s_prev)), a_max_.size(), "JointAccelerationLimit.previous");
+    prev_ = previous_.data;
+  }
+
+  bool box(Tick &t, Vec &lo, Vec &hi) override {
+    const Eigen::Index n = a_max_.size();
+    const double dt = t.dt;
+    others(t, lo, hi);
+    if (braking_) {
+      const Vec &q = t.q_base();
+      Vec &b_lo = w_lo_, &b_hi = w_hi_;
+      b_lo.resize(n);
+      b_hi.resize(n);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const double a = a_max_[i];
+        const double room_hi = np_max(q_max_[i] - q[i], 0.0);
+        const double room_lo = np_max(q[i] - q_min_[i], 0.0);
+        b_hi[i] = a * (std::sqrt(dt * dt + 2.0 * room_hi / a) - dt);
+        b_lo[i] = -a * (std::sqrt(dt * dt + 2.0 * room_lo / a) - dt);
+      }
+      narrow(lo, hi, b_lo, b_hi, empty_);
+    }
+    Vec &A_lo = w_lo_, &A_hi = w_hi_;
+    A_lo.resize(n);
+    A_hi.resize(n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double step = a_max_[i] * dt;
+      A_lo[i] = prev_[i] - step;
+      A_hi[i] = prev_[i] + step;
+    }
+    narrow(lo, hi, A_lo, A_hi, empty_);
+    relaxed_.clear();
+    warnings_.clear();
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (empty_[i]) {
+        relaxed_.push_back(names_[i]);
+        warnings_.push_back("joint " + names_[i] +
+                            ": the acceleration limit conflicts with its position or velocity "
+                            "limit; relaxed (the command nearest the previous one)");
+      }
+    return true;
+  }
+
+  const std::vector<std::string> *warnings() const override { return &warnings_; }
+
+  void write_back(bool commands) override {
+    static py::handle s_relaxed = intern("relaxed"), s_warnings = intern("warnings"),
+                      s_prev = intern("previous");
+    if (relaxed_.empty()) {  // (no new lists for the collector every tick)
+      if (!none_ || PyList_GET_SIZE(none_.ptr()) != 0) none_ = py::list();
+      if (!none2_ || PyList_GET_SIZE(none2_.ptr()) != 0) none2_ = py::list();
+      obj_.attr(s_relaxed) = none_;
+      obj_.attr(s_warnings) = none2_;
+    } else {
+      obj_.attr(s_relaxed) = py::cast(relaxed_);
+      obj_.attr(s_warnings) = py::cast(warnings_);
+    }
+    if (commands && prev_) obj_.attr(s_prev) = py::cast(previous());
+  }
+
+  void command_sent(const Vec &qd) override {
+    previous_own_ = qd;
+    prev_ = previous_own_.data();
+    previous_.src = py::object();  // re-read the Python object's at the next sync
+  }
+
+  // the previous command as a new array (to hand back to the Python object)
+  Vec previous() const { return Eigen::Map<const Vec>(prev_, a_max_.size()); }
+
+ private:
+  // JointAccelerationLimit._others: the companions' box with the stack's rule
+  void others(Tick &t, Vec &lb, Vec &ub) {
+    bool any = false;
+    Vec &lo = w_lo_, &hi = w_hi_;
+    for (Limit *c : companions_) {
+      if (!c->box(t, lo, hi)) continue;
+      if (!any) {
+        lb = lo;
+        ub = hi;
+        any = true;
+      } else {
+        for (Eigen::Index i = 0; i < lb.size(); ++i) {
+          lb[i] = np_max(lb[i], lo[i]);
+          ub[i] = np_min(ub[i], hi[i]);
+        }
+      }
+    }
+    if (!any) {  // no companions: the robot description's limits
+      const Vec &q = t.q_base();
+      const Eigen::Index n = q.size();
+      lb.resize(n);
+      ub.resize(n);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        lb[i] = np_max((q_min_[i] - q[i]) / t.dt, -v_max_[i]);
+        ub[i] = np_min((q_max_[i] - q[i]) / t.dt, v_max_[i]);
+      }
+    }
+    back_at_limit_speed(lb, ub);
+  }
+
+  Vec a_max_;
+  bool braking_;
+  Vec q_min_, q_max_, v_max_;  // the bound's own position limits (its companions') and v_max
+  std::vector<Limit *> companions_;
+  std::vector<std::string> names_;
+  py::object obj_;
+  Held previous_;
+  Vec previous_own_;
+  const double *prev_ = nullptr;
+  std::vector<char> empty_;
+  std::vector<std::string> relaxed_, warnings_;
+  Vec w_lo_, w_hi_;  // scratch
+  py::object none_, none2_;  // the empty relaxed / warnings lists
+};
+
+// wbc.limits.collision_damper.CollisionDamper: n^T J_o q' >= -xi (L - L_s)/(L_i - L_s)
+// for every pair with L < L_i
+class CollisionDamper : public Limit {
+ public:
+  CollisionDamper(double L_i, double L_s, double xi) : L_i_(L_i), L_s_(L_s), xi_(xi) {}
+  bool rows(Tick &t, Mat &C, Vec &l, Vec &u) override {
+    act_.clear();
+    for (const Pair &p : *t.pairs)
+      if (p.distance < L_i_) act_.push_back(&p);
+    if (act_.empty()) return false;
+    const long m = static_cast<long>(act_.size());
+    C.resize(m, t.nv);
+    l.resize(m);
+    u = Vec::Constant(m, kInf);
+    for (long i = 0; i < m; ++i) {
+      C.row(i) = act_[i]->normal.transpose() * t.point_jacobian(act_[i]->frame_id,
+                                                                act_[i]->p_robot);
+      l[i] = -xi_ * (act_[i]->distance - L_s_) / (L_i_ - L_s_);
+    }
+    return true;
+  }
+
+ private:
+  double L_i_, L_s_, xi_;
+  std::vector<const Pair *> act_;
+};
+
+}  // namespace wbc_native
