@@ -206,7 +206,7 @@ class CarryController:
         self.command = Send(robot)
         self.record = Record(self.log)
         self.pipeline = Pipeline([
-            Sense(robot, self.model, cfg.integrate, cfg.resync),
+            Sense(robot, self.model, cfg.integrate, cfg.resync, update=stack.update),
             Obstacles(source),
             Targets(stage, self.dt, cfg.start_time, cfg.grasp_ramp),
             Force(admittance, self.dt, cfg.start_time, cfg.grasp_gain, cfg.grasp_release),

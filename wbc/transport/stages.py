@@ -27,6 +27,7 @@ there, with the measurements.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -70,9 +71,11 @@ class Sense:
     name = "sense"
 
     def __init__(self, robot: RobotInterface, model: RobotModel, integrate: str = "command",
-                 resync: float = 0.1) -> None:
+                 resync: float = 0.1, update: Callable[[np.ndarray], None] | None = None) -> None:
         self.robot = robot
         self.model = model
+        #: the kinematics at q into ``model`` (``Stack.update``: the native tick reuses them)
+        self.update = model.update if update is None else update
         self.integrate = integrate
         self.resync = float(resync)
         #: the EE orientation held through the carry (world, 3x3), from the first tick
@@ -91,7 +94,7 @@ class Sense:
             tick.q_base = prev
         tick.q = q
         model = self.model
-        model.update(q)
+        self.update(q)
         tick.ee = model.ee_pose().translation.copy()
         if self.rotation is None:
             self.rotation = model.ee_pose().rotation.copy()
