@@ -62,7 +62,7 @@ def test_3d_repulsion_below_a_position_only_ee_task(avoid_stack, top, rows):
           "pose_xyz": PoseTask(robot, mask=[1, 1, 1, 0, 0, 0]),
           "pose": PoseTask(robot)}[top]
     rep = RepulsionTask(robot, 0.1, 0.3, 0.25)
-    stack = Stack(robot, [[ee], [rep]])
+    stack = Stack(robot, [[ee], [rep]], engine="python")   # (rep.last: the Python engine's)
     robot.update(q)
     pairs = robot.capsules.closest_pairs(obstacle[None], max_distance=0.3)
     assert stack.step(q, pairs).ok

@@ -96,6 +96,7 @@ def test_distance_grows_under_the_paper_stack(avoid_stack):
     """The elbow moves away from a fixed obstacle while the EE stays put; near the
     base the scalar fallback still moves the point away."""
     stack = avoid_stack
+    stack.use_engine("python")   # (repulsion.last: the Python engine's)
     robot = stack.robot
     q, ee0, obstacle = near_elbow(stack, [0.0, 0.1, 0.08])
     dist = []
