@@ -10,39 +10,24 @@ import pytest
 import qpsolvers
 
 from wbc.errors import NoSolutionFound
-from wbc.native.testing import pairs_for, random_case, tick_both, twins
+from wbc.native.testing import (
+    ARM_POSE_LEVEL,
+    BOX_LIMITS,
+    HELD_ARM_REPULSION,
+    pairs_for,
+    random_case,
+    tick_both,
+    twins,
+)
 
-STACK = """
-robot: ROBOT
-levels:
-  - tasks:
-      - type: posture
-        joints: [right_s0, right_e0, right_w2]
-        gain: 2.0
-  - tasks:
-      - type: repulsion
-        weight: 1 - beta
-      - type: posture
+STACK = HELD_ARM_REPULSION + """      - type: posture
         weight: beta
-constraints:
-  - type: joint_position
-  - type: joint_velocity
-  - type: collision_damper
+""" + BOX_LIMITS + """  - type: collision_damper
 solver:
   backend: {backend}
 """
 
-ONE_LEVEL = """
-robot: ROBOT
-levels:
-  - tasks:
-      - type: pose
-      - type: posture
-        weight: 1.0e-3
-        joints: [right_s0, right_s1, right_e0, right_e1, right_w0, right_w1, right_w2]
-constraints:
-  - type: joint_position
-  - type: joint_velocity
+ONE_LEVEL = ARM_POSE_LEVEL + BOX_LIMITS + """\
     scale: 0.01          # binds: the backend runs (not the unconstrained optimum)
 solver:
   backend: daqp

@@ -10,20 +10,9 @@ import pinocchio as pin
 import pytest
 
 from wbc.errors import NoSolutionFound
-from wbc.native.testing import pairs_for, random_case, tick_both, twins
+from wbc.native.testing import ARM_POSE_LEVEL, BOX_LIMITS, pairs_for, random_case, tick_both, twins
 
-STARVED = """
-robot: ROBOT
-levels:
-  - tasks:
-      - type: pose
-      - type: posture
-        weight: 1.0e-3
-        joints: [right_s0, right_s1, right_e0, right_e1, right_w0, right_w1, right_w2]
-constraints:
-  - type: joint_position
-  - type: joint_velocity
-solver:
+STARVED = ARM_POSE_LEVEL + BOX_LIMITS + """solver:
   settings: {max_iter: 1}
 """
 

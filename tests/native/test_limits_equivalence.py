@@ -18,7 +18,15 @@ import pytest
 
 from wbc.errors import NoSolutionFound
 from wbc.limits import CollisionDamper, JointAccelerationLimit
-from wbc.native.testing import pairs_at, pairs_for, qp_ran, random_case, tick_both, twins
+from wbc.native.testing import (
+    BOX_LIMITS,
+    pairs_at,
+    pairs_for,
+    qp_ran,
+    random_case,
+    tick_both,
+    twins,
+)
 from wbc.tasks.base import TickContext
 
 TOL = 1e-9
@@ -137,10 +145,7 @@ levels:
         L_max: 0.5
       - type: posture
         weight: beta
-constraints:
-  - type: joint_position
-  - type: joint_velocity
-  - type: collision_damper
+""" + BOX_LIMITS + """  - type: collision_damper
     L_influence: 0.3
     L_security: 0.03
     xi: {xi}

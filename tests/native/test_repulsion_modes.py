@@ -13,19 +13,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wbc.native.testing import pairs_for, random_case, tick_both, twins
+from wbc.native.testing import HELD_ARM_REPULSION, pairs_for, random_case, tick_both, twins
 
-STACK = """
-robot: ROBOT
-levels:
-  - tasks:
-      - type: posture
-        joints: [right_s0, right_e0, right_w2]
-        gain: 2.0
-  - tasks:
-      - type: repulsion
-        weight: 1 - beta
-        mode: {mode}
+STACK = HELD_ARM_REPULSION + """        mode: {mode}
         {links}
       - type: posture
         weight: beta

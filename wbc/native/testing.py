@@ -114,3 +114,33 @@ def tick_both(a: Stack, b: Stack, case: Case, pairs: list[ClosestPair],
 def qp_ran(a: Stack) -> bool:
     """Whether the Python stack's last tick ran an iterative QP (not only closed forms)."""
     return any(i > 0 for i in a.solver.info.iterations)
+
+
+# YAML pieces of the test stacks (tests/native; ROBOT: the robot file's path)
+#: level 1: the EE pose and a light posture on the seven arm joints (the bench's basic case)
+ARM_POSE_LEVEL = """
+robot: ROBOT
+levels:
+  - tasks:
+      - type: pose
+      - type: posture
+        weight: 1.0e-3
+        joints: [right_s0, right_s1, right_e0, right_e1, right_w0, right_w1, right_w2]
+"""
+#: level 1: a posture holding three joints; level 2 starts with the repulsion (1 - beta)
+HELD_ARM_REPULSION = """
+robot: ROBOT
+levels:
+  - tasks:
+      - type: posture
+        joints: [right_s0, right_e0, right_w2]
+        gain: 2.0
+  - tasks:
+      - type: repulsion
+        weight: 1 - beta
+"""
+#: the joint position and velocity boxes
+BOX_LIMITS = """constraints:
+  - type: joint_position
+  - type: joint_velocity
+"""
