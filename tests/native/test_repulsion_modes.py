@@ -13,19 +13,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wbc.native.testing import pairs_for, random_case, tick_both, twins
+from wbc.native.testing import HELD_ARM_REPULSION, pairs_for, random_case, tick_both, twins
 
-STACK = """
-robot: ROBOT
-levels:
-  - tasks:
-      - type: posture
-        joints: [right_s0, right_e0, right_w2]
-        gain: 2.0
-  - tasks:
-      - type: repulsion
-        weight: 1 - beta
-        mode: {mode}
+STACK = HELD_ARM_REPULSION + """        mode: {mode}
         {links}
       - type: posture
         weight: beta
@@ -84,7 +74,7 @@ def test_forced_modes_under_the_pose_task(stack_yaml, mode):
     a, b = twins(stack_yaml(AVOID_FORCED.format(mode=mode)))
     rows, worst = run(a, b, np.random.default_rng(13), outside=-0.15)
     assert rows == ({3} if mode == "3d" else {1})
-    assert worst < 1e-6, worst   # EE-rigid links: see test_avoid_equivalence.EE_RIGID
+    assert worst < 1e-6, worst   # EE-rigid links: see wbc.native.testing.EE_RIGID
 
 
 def test_links_filter(stack_yaml):
