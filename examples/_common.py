@@ -26,12 +26,15 @@ TASKS = ROOT / "tasks"
 ROBOTS = ROOT / "robots"
 
 
-def parser(doc: str | None, steps: int, **more: tuple[type, object, str]) -> argparse.ArgumentParser:
-    """``--steps N`` (control ticks), ``--view`` (meshcat), and ``more`` options
+def parser(doc: str | None, steps: int | None,
+           **more: tuple[type, object, str]) -> argparse.ArgumentParser:
+    """``--steps N`` (control ticks; none if ``steps`` is None), ``--view`` (meshcat),
+    and ``more`` options
     ``name=(type, default, help)``; the description is the example's docstring."""
     p = argparse.ArgumentParser(description=(doc or "").split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--steps", type=int, default=steps, help=f"control ticks (default {steps})")
+    if steps is not None:
+        p.add_argument("--steps", type=int, default=steps, help=f"control ticks (default {steps})")
     p.add_argument("--view", action="store_true", help="show the run in meshcat")
     for name, (typ, default, text) in more.items():
         p.add_argument(f"--{name.replace('_', '-')}", type=typ, default=default, help=text)

@@ -16,6 +16,7 @@ would let it in (the printed "distance if the arm stayed"); with the stack the
 elbow keeps clear of ``L_min`` and the hand stays within a millimetre or two.
 
 Run:  python examples/baxter_avoid_obstacle.py [--view] [--steps N]
+Test: --steps 450
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ integration (``q + q' dt``, (A30)) of the fast null-space motion of the
 avoidance (0.5-0.7 rad/s at the left E0), which its gain (5 1/s) takes back.
 
 Run:  python examples/baxter_both_arms_box.py [--view] [--steps N]
+Test: --steps 300
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ RIGHT = {"s0": 0.807, "s1": -0.694, "e0": 0.109, "e1": 1.064, "w0": -0.09, "w1":
          "w2": 0.124}
 MIRROR = {"s0": -1, "s1": 1, "e0": -1, "e1": 1, "w0": -1, "w1": 1, "w2": -1}
 RADIUS = 0.05       # m, the ball
-LIFT = np.array([0.0, 0.05, 0.10])     # m, where the box goes (world), in 3 s
+LIFT = np.array([0.0, 0.05, 0.10])     # m, where the box goes (world), in 2 s
 
 
 def main() -> None:
@@ -58,7 +59,7 @@ def main() -> None:
     worst_grip, L_obst, L_arms = 0.0, np.inf, np.inf
     for k in range(args.steps):
         t = k * stack.dt
-        a, da = min_jerk(t / 3.0), min_jerk_derivatives(t / 3.0)[0] / 3.0   # 1, 1/s
+        a, da = min_jerk(t / 2.0), min_jerk_derivatives(t / 2.0)[0] / 2.0   # 1, 1/s
         target = pin.SE3(start.rotation, start.translation + a * LIFT)
         box.set_target(target, np.r_[da * LIFT, 0.0, 0.0, 0.0])     # pose, twist (m/s, rad/s)
         b = np.clip(t / 3.0, 0.0, 1.0)                              # the ball: in 3 s, stays

@@ -15,6 +15,7 @@ gives the same commands to the bit; a bad key is a ``ConfigError`` naming the
 field and the value, as for wbc's own tasks.
 
 Run:  python examples/user_defined_task.py [--view] [--steps N]
+Test: --steps 250
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ Measured: the largest difference between the two stacks' commands, that β
 went through the blend, and the largest joint acceleration against ``a_max``.
 
 Run:  python examples/yaml_and_python_stack.py [--view] [--steps N]
+Test: --steps 150
 """
 
 from __future__ import annotations
