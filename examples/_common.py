@@ -14,6 +14,7 @@ as spheres.  Headless runs never import meshcat.
 from __future__ import annotations
 
 import argparse
+import atexit
 import operator
 import sys
 import time
@@ -48,6 +49,20 @@ def sphere_points(center, radius: float, n: int = 120, seed: int = 0) -> np.ndar
     return np.asarray(center, float) + radius * u / np.linalg.norm(u, axis=1, keepdims=True)
 
 
+def jacobian_gap(task, robot, q: np.ndarray, eps: float = 1e-7) -> float:
+    """Largest gap between ``task``'s Jacobian at ``q`` and finite differences of
+    its error, ``-(e(q ⊕ eps e_k) - e(q)) / eps`` (the sign convention: ``e`` is
+    target - current, ``d(current)/dt = J q'``)."""
+    robot.update(q)
+    J, e0 = task.compute_jacobian(robot), task.compute_error(robot)
+    fd = []
+    for k in range(robot.nv):
+        robot.update(robot.integrate(q, eps * np.eye(robot.nv)[k]))
+        fd.append(-(task.compute_error(robot) - e0) / eps)
+    robot.update(q)
+    return float(np.abs(np.array(fd).T - J).max())
+
+
 _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
@@ -63,8 +78,9 @@ def check(what: str, value: float, op: str, bound: float, unit: str = "") -> Non
 class Viewer:
     """The robot of a :class:`wbc.RobotModel` in meshcat, or nothing (``enabled`` False).
 
-    ``show(q, dt)`` draws the configuration ``q`` (the model's ``nq`` values)
-    and waits ``dt`` s (real time); ``sphere(name, center, radius)`` draws or
+    On a terminal it waits for Enter before the run (open the printed page)
+    and after it.  ``show(q, dt)`` draws the configuration ``q`` (the model's
+    ``nq`` values) and waits ``dt`` s (real time); ``sphere(name, center, radius)`` draws or
     moves a sphere (world, m).
     """
 
@@ -92,6 +108,9 @@ class Viewer:
         self.viz.loadViewerModel()
         print(f"meshcat: {self.viz.viewer.url()}")
         self._spheres: set[str] = set()
+        if sys.stdin.isatty():       # time to open the page; the server ends with the script
+            input("open the page, then press Enter to start ")
+            atexit.register(input, "press Enter to end (and close the view) ")
 
     def show(self, q: np.ndarray, dt: float = 0.0) -> None:
         if not self.enabled:

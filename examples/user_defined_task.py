@@ -8,11 +8,10 @@ target the unit direction ``d``, the error ``e = d - c``; since ``c' = ω x c =
 -[c]x J_ω q'``, the Jacobian is ``J = -[c]x J_ω`` (3 x nv, rank 2: turning about
 ``c`` changes nothing) and the rows ask ``J q' = K e``, so ``e' = -K e``.
 
-The stack: level 1 the gripper's position and its z axis pointing 30 degrees
-below the horizontal, forward; level 2 the S1/E1/W1 posture (A22-A23).  The
-same stack from a YAML string (``type: axis_align`` with the schema's keys)
-gives the same commands to the bit; a bad key is a ``ConfigError`` naming the
-field and the value, as for wbc's own tasks.
+The stack: level 1 the gripper's position and its z axis 30 degrees below the
+horizontal; level 2 the S1/E1/W1 posture (A22-A23).  From a YAML (``type:
+axis_align``) it gives the same commands to the bit; a bad value is a
+``ConfigError`` naming file, field and value, as for wbc's own tasks.
 
 Run:  python examples/user_defined_task.py [--view] [--steps N]
 Test: --steps 250
@@ -26,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 import pinocchio as pin
-from _common import ROBOTS, Viewer, check, parser
+from _common import ROBOTS, Viewer, check, jacobian_gap, parser
 
 import wbc
 
@@ -52,7 +51,7 @@ class AxisAlignTask(wbc.Task):
         self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
         self.direction = np.asarray(direction, float) / np.linalg.norm(direction)
 
-    def current(self, robot):
+    def current(self, robot):                           # the axis in the world
         return robot.frame_pose(self.frame_id).rotation @ self.axis
 
     def compute_error(self, robot, ctx=None):            # target - current
@@ -95,9 +94,10 @@ def main() -> None:
         path.write_text(YAML.replace("direction: [", "direction: [0.0, "))   # four numbers
         try:
             wbc.load_stack(path)
-            raise SystemExit("a bad direction was accepted")
+            refused = 0.0
         except wbc.ConfigError as exc:
             print(f"bad input: {exc}")
+            refused = 1.0
 
     view = Viewer(robot, args.view)
     q_py = q_yaml = robot.neutral()
@@ -109,20 +109,14 @@ def main() -> None:
         q_py, q_yaml = a.q_target, b.q_target
         view.show(q_py, in_python.dt)
 
-    # the sign convention, checked: e(q + eps e_k) - e(q) = -eps J e_k (finite differences)
-    q0 = robot.neutral()
-    robot.update(q0)
-    J, e0, eps = point.compute_jacobian(robot), point.compute_error(robot), 1e-7
-    fd = []
-    for k in range(robot.nv):
-        robot.update(robot.integrate(q0, eps * np.eye(robot.nv)[k]))
-        fd.append(-(point.compute_error(robot) - e0) / eps)
+    fd_gap = jacobian_gap(point, robot, robot.neutral())   # the sign convention, checked
     robot.update(q_py)
     angle = np.arccos(np.clip(point.current(robot) @ point.direction, -1.0, 1.0))
     check("axis to direction angle", angle, "<", 1e-3, "rad")
     check("gripper position error", np.linalg.norm(reach.compute_error(robot)), "<", 1e-4, "m")
-    check("Jacobian vs finite differences", np.abs(np.array(fd).T - J).max(), "<", 1e-5)
+    check("Jacobian vs finite differences", fd_gap, "<", 1e-5)
     check("largest command difference, Python vs YAML", differ, "<=", 0.0, "rad/s")
+    check("a four-number direction refused", refused, ">=", 1.0)
 
 
 if __name__ == "__main__":
