@@ -15,7 +15,9 @@ The stack is ``tasks/humanoid.yaml`` on ``robots/talos.yaml`` (38 velocities):
 The support polygon is the convex hull of the two soles, each a rectangle
 0.21 m x 0.138 m about its sole frame (x from -0.11 to +0.10 m, y +-0.069 m:
 the contact points of TSID's Talos examples).  Printed: how far the base moved,
-the hand's error, how far the feet slid, the CoM's margin inside the polygon.
+the hand's error, how far the feet slid (a fraction of a millimetre: the
+first-order integration ``q ⊕ q' dt`` of the whole body's motion, which the feet's
+gain takes back), the CoM's margin inside the polygon.
 
 Run:  python examples/talos_whole_body_reach.py [--view] [--steps N]
 """
