@@ -376,4 +376,6 @@ def run(quick: bool = False) -> dict:
         out[f"native_paper_{pts}pt_breakdown_us"] = nb
         print(f"where a native paper-stack tick ({pts} point{'s' if pts > 1 else ''}) goes, "
               "median µs: " + ", ".join(f"{k} {v:.1f}" for k, v in nb.items()))
+    from wbc.bench import wholebody  # the humanoid case, its own table
+    out["wholebody"] = wholebody.run(quick)
     return out
