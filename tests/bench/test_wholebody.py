@@ -5,6 +5,8 @@ the first tick's errors and step agree with placo's.  No timing is asserted."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -30,6 +32,8 @@ def test_every_solver_keeps_the_feet_and_follows_the_hand(runs, name):
     # the feet: 5 µm / 26 µrad after the first tick's 6 mm CoM shift (second order),
     # then held
     assert r["max_feet_drift_m"] < 2e-5 and r["max_feet_drift_rad"] < 1e-4
+    # joint limits: pink (daqp) leaves the grippers 1-2e-6 rad beyond their upper limit 0
+    assert r["max_limit_violation_rad"] < (1e-5 if name == "pink" else 1e-9)
     feet_late = np.abs(E[N // 2:, :12]).max()
     assert feet_late < 1e-6
     # the hand: within 0.1 mm of a target that moved 6 cm; the CoM over the feet
@@ -61,3 +65,16 @@ def test_native_runs_the_case_or_says_why():
     nat = wholebody.run_wbc(3, 0, engine="native")
     py = wholebody.run_wbc(3, 0, engine="python")
     np.testing.assert_allclose(nat["q_final"], py["q_final"], atol=1e-9)
+
+
+def test_the_table_and_its_json(capsys):
+    out = wholebody.run(ticks=(8, 2))
+    table = capsys.readouterr().out
+    json.dumps(out)
+    for key in ("wbc_wholebody", "wbc_wholebody_weighted", "placo_wholebody", "pink_wholebody"):
+        assert key in table and out[key]["median_us"] > 0
+        assert out[key]["over_placo"]["wall"] == pytest.approx(
+            out[key]["median_us"] / out["placo_wholebody"]["median_us"])
+    assert out["wbc_wholebody"]["engine"] == ("python" if out["native_refused"] else "native")
+    if out["native_refused"]:
+        assert "native not yet: " + out["native_refused"] in table

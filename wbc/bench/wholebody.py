@@ -40,7 +40,10 @@ What each solver is given:
   and daqp's step then differs by 2e-3 rad in the null space), ``ComTask`` with
   costs ``(√W_COM, √W_COM, 0)``, the hand a ``FrameTask`` with orientation
   cost 0, ``PostureTask`` cost ``√W_POSTURE``; its default configuration and
-  velocity limits; daqp.
+  velocity limits; daqp; ``safety_break=False`` (as pink's humanoid examples:
+  daqp leaves the grippers, at their upper limit 0 in the start posture, 1e-6
+  rad beyond it, and pink's limit check would then raise; its per-tick warnings
+  are counted, ``limit_warnings``, not printed).
 
 One timed tick (targets precomputed, errors measured outside, by one referee
 model for all three):
@@ -55,7 +58,8 @@ Tracking figures (the referee: pinocchio on the wbc model, the same
 configuration vector for all three: the peers' models are checked to order
 the joints as wbc's): the hand's largest position error after
 ``peers.TRANSIENT``, the feet's largest drift from their start poses (m, rad)
-over every tick, the CoM's largest x-y error after the transient; and the
+over every tick, the CoM's largest x-y error after the transient, the largest
+joint position-limit violation (rad, m; negative: inside); and the
 task errors after the first tick (``first_errors``: feet 12, CoM x-y 2, hand
 3) and the first step ``q_1 ⊖ q_0`` (``first_dq``, rad and m), the same for
 every solver that solves the same problem (the table prints each one's
@@ -67,6 +71,7 @@ from __future__ import annotations
 
 import gc
 import importlib.metadata
+import logging
 import re
 import time
 from dataclasses import dataclass
@@ -139,47 +144,54 @@ def problem(n_ticks: int) -> Problem:
     return Problem(robot, q0, feet, com_xy, hand, list(model.names)[1:])
 
 
-def _summary(timed: tuple[list[int], list[np.ndarray], np.ndarray], warmup: int,
+def _summary(pb: Problem, timed: tuple[list[int], list[int], list[np.ndarray]], warmup: int,
              **extra) -> dict:
-    times_ns, errs, dq = timed
+    """The figures of a run (see the module docstring) from its times and the
+    configuration after each tick."""
+    times_ns, cpu_ns, qs = timed
     t = np.asarray(times_ns[warmup:], dtype=float) / 1e3
-    E = np.asarray(errs)
+    E = np.array([pb.errors(q, k) for k, q in enumerate(qs)])
+    lo, hi = pb.robot.limits.q_min, pb.robot.limits.q_max
+    x = np.array([pb.robot.dof_positions(q) for q in qs])
     k0 = min(int(round(peers.TRANSIENT / DT)), len(E) - 1)   # short runs: the last tick
     feet = E[:, :12].reshape(len(E), 2, 6)
     return {"median_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),
+            **peers.cpu_figures(cpu_ns[warmup:]),
             "max_hand_err_m": float(np.linalg.norm(E[k0:, 14:17], axis=1).max()),
             "max_feet_drift_m": float(np.linalg.norm(feet[:, :, :3], axis=2).max()),
             "max_feet_drift_rad": float(np.linalg.norm(feet[:, :, 3:], axis=2).max()),
             "max_com_err_m": float(np.linalg.norm(E[k0:, 12:14], axis=1).max()),
-            "first_errors": E[0], "first_dq": dq, "errors": E, **extra}
+            "max_limit_violation_rad": float(np.maximum(np.max(lo - x), np.max(x - hi))),
+            "first_errors": E[0], "first_dq": pb.robot.difference(pb.q0, qs[0]), "errors": E,
+            **extra}
 
 
-def _timed(pb: Problem, n: int, tick, state) -> tuple[list[int], list[np.ndarray], np.ndarray]:
+def _timed(n: int, tick, state) -> tuple[list[int], list[int], list[np.ndarray]]:
     """Run ``tick(k)`` n times, timed, GC paused; ``state()`` gives the q (wbc
-    order) to measure after each tick.  Returns the times (ns), the errors
-    after each tick and the first tick's step ``q_1 ⊖ q_0`` (nv)."""
-    times, errs, dq = [], [], np.zeros(pb.robot.nv)
-    pc = time.perf_counter_ns
+    order) after each tick.  Returns the wall and thread CPU times (ns) and the
+    configurations."""
+    times, cpu, qs = [], [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
     gc.collect()
     gc.disable()
     try:
         for k in range(n):
-            t0 = pc()
+            c0, t0 = tc(), pc()
             tick(k)
-            t1 = pc()
+            t1, c1 = pc(), tc()
             times.append(t1 - t0)
-            errs.append(pb.errors(state(), k))
-            if k == 0:
-                dq = pb.robot.difference(pb.q0, state())
+            cpu.append(c1 - c0)
+            qs.append(np.array(state()))
     finally:
         gc.enable()
-    return times, errs, dq
+    return times, cpu, qs
 
 
 # ------------------------------------------------------------------------ wbc
-def wbc_stack(pb: Problem, weighted: bool = False):
-    """wbc's stack on the problem: (stack, hand task).  ``weighted``: the feet,
-    then one weighted level (placo's problem); else the strict four levels."""
+def wbc_stack(pb: Problem, weighted: bool = False, engine: str = "python"):
+    """wbc's stack on the problem, on ``engine``: (stack, hand task).
+    ``weighted``: the feet, then one weighted level (placo's problem); else the
+    strict four levels."""
     from wbc.limits import JointPositionLimit, JointVelocityLimit
     from wbc.stack import Stack
     from wbc.tasks import ComTask, PoseTask, PositionTask, PostureTask
@@ -198,7 +210,7 @@ def wbc_stack(pb: Problem, weighted: bool = False):
     lower = ([[(com, W_COM), (hand, W_HAND), (posture, W_POSTURE)]] if weighted
              else [[com], [hand], [posture]])
     stack = Stack(robot, [feet, *lower], [JointPositionLimit(robot), JointVelocityLimit(robot)],
-                  dt=DT)
+                  dt=DT, engine=engine)
     return stack, hand
 
 
@@ -206,8 +218,7 @@ def run_wbc(n_ticks: int, warmup: int = peers.WARMUP, engine: str = "python",
             weighted: bool = False) -> dict:
     """wbc on the problem, on ``engine``; see the module docstring."""
     pb = problem(warmup + n_ticks)
-    stack, hand = wbc_stack(pb, weighted)
-    stack.use_engine(engine)
+    stack, hand = wbc_stack(pb, weighted, engine)
     robot, dt = pb.robot, DT
     q = pb.q0.copy()
 
@@ -216,7 +227,7 @@ def run_wbc(n_ticks: int, warmup: int = peers.WARMUP, engine: str = "python",
         hand.set_target(pb.hand[k])
         q = robot.integrate(q, stack.solve(q) * dt)
 
-    return _summary(_timed(pb, warmup + n_ticks, tick, lambda: q), warmup, engine=engine,
+    return _summary(pb, _timed(warmup + n_ticks, tick, lambda: q), warmup, engine=engine,
                     q_final=q)
 
 
@@ -254,8 +265,8 @@ def run_placo(n_ticks: int, warmup: int = peers.WARMUP) -> dict:
         solver.solve(True)
         robot.update_kinematics()
 
-    timed = _timed(pb, warmup + n_ticks, tick, lambda: robot.state.q)
-    return _summary(timed, warmup, q_final=robot.state.q.copy(),
+    timed = _timed(warmup + n_ticks, tick, lambda: robot.state.q)
+    return _summary(pb, timed, warmup, q_final=robot.state.q.copy(),
                     version=importlib.metadata.version("placo"))
 
 
@@ -288,11 +299,33 @@ def run_pink(n_ticks: int, warmup: int = peers.WARMUP, solver: str = "daqp") -> 
 
     def tick(k: int) -> None:
         hand.set_target(Ts[k])
-        v = solve_ik(configuration, tasks, DT, solver=solver)
+        v = solve_ik(configuration, tasks, DT, solver=solver, safety_break=False)
         configuration.integrate_inplace(v, DT)
 
-    timed = _timed(pb, warmup + n_ticks, tick, lambda: configuration.q)
-    return _summary(timed, warmup, q_final=configuration.q.copy(), version=pink.__version__)
+    warned = _PinkLimitWarnings()
+    root = logging.getLogger()
+    root.addFilter(warned)
+    try:
+        timed = _timed(warmup + n_ticks, tick, lambda: configuration.q)
+    finally:
+        root.removeFilter(warned)
+    return _summary(pb, timed, warmup, q_final=configuration.q.copy(), version=pink.__version__,
+                    limit_warnings=warned.count)
+
+
+class _PinkLimitWarnings(logging.Filter):
+    """Counts and drops pink's per-tick "out of limits" warnings (logged on the
+    root logger by ``Configuration.check_limits`` with ``safety_break=False``)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.count = 0
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if "out of limits" in record.getMessage() and "pink" in record.pathname:
+            self.count += 1
+            return False
+        return True
 
 
 # ------------------------------------------------------------------------ run
@@ -300,18 +333,18 @@ def native_refusal() -> str | None:
     """Why the native engine refuses wbc's whole-body stack (None: it runs it)."""
     from wbc.native import NativeUnavailable
 
-    stack, _ = wbc_stack(problem(1))
     try:
-        stack.use_engine("native")
+        wbc_stack(problem(1), engine="native")
     except NativeUnavailable as exc:
         return str(exc)
     return None
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, ticks: tuple[int, int] | None = None) -> dict:
     """The whole-body case beside placo and pink: prints the table, returns the
-    figures (``wholebody`` in ``wbc bench tick --json``)."""
-    n, warmup = (200, 50) if quick else (1000, 100)
+    figures (``wholebody`` in ``wbc bench tick --json``).  ``ticks``: (timed,
+    warm-up) ticks of each run, default 1000 after 100 (``quick``: 200 after 50)."""
+    n, warmup = ticks or ((200, 50) if quick else (1000, 100))
     refused = native_refusal()
     res = {"wbc_wholebody": run_wbc(n, warmup, "native" if refused is None else "python")}
     if refused is None:
@@ -320,26 +353,26 @@ def run(quick: bool = False) -> dict:
         n, warmup, "native" if refused is None else "python", weighted=True)
     res["placo_wholebody"] = run_placo(n, warmup)
     res["pink_wholebody"] = run_pink(n, warmup)
-    placo_us = res["placo_wholebody"]["median_us"]
-    ref = res["placo_wholebody"]["first_errors"]
-    ref_dq = res["placo_wholebody"]["first_dq"]
+    pl = res["placo_wholebody"]
     print(f"whole-body tick (Talos nv 38: feet fixed, CoM x-y, right hand on a "
           f"{peers.RADIUS * 100:g} cm circle, posture; joint limits; {n} timed ticks each "
-          f"after {warmup}; µs per tick; "
+          f"after {warmup}; µs per tick, wall and thread CPU (median, best 100-tick batch); "
           f"wbc engine: {res['wbc_wholebody']['engine']}"
           + ("" if refused is None else f"; native not yet: {refused}") + ")")
-    print(f"{'case':24s} {'median':>8s} {'p99':>8s} {'/placo':>7s}   hand mm  feet µm/µrad"
-          "   CoM µm  first tick vs placo: errors, Δq")
+    print(f"{'case':24s} {'median':>8s} {'p99':>8s} {'cpu':>8s} {'best':>8s}  "
+          f"{'/placo (wall, cpu, best)':>25s}  hand mm  feet µm/µrad  CoM µm  limits  "
+          "first tick vs placo: errors, Δq")
     out: dict = {"native_refused": refused, "n_ticks": n}
     for key, r in res.items():
-        d = float(np.abs(r["first_errors"] - ref).max())
-        d_dq = float(np.abs(r["first_dq"] - ref_dq).max())
-        print(f"{key:24s} {r['median_us']:8.1f} {r['p99_us']:8.1f} "
-              f"{r['median_us'] / placo_us:6.1f}x"
-              f"   {r['max_hand_err_m'] * 1e3:7.4f}  {r['max_feet_drift_m'] * 1e6:5.2f}/"
-              f"{r['max_feet_drift_rad'] * 1e6:<6.2f}  {r['max_com_err_m'] * 1e6:7.3f}  {d:.1e}, "
-              f"{d_dq:.1e} rad")
+        d = float(np.abs(r["first_errors"] - pl["first_errors"]).max())
+        d_dq = float(np.abs(r["first_dq"] - pl["first_dq"]).max())
+        ratios = [r[c] / pl[c] for c in ("median_us", "cpu_median_us", "cpu_best_us")]
+        print(f"{key:24s} {r['median_us']:8.1f} {r['p99_us']:8.1f} {r['cpu_median_us']:8.1f} "
+              f"{r['cpu_best_us']:8.1f}  {', '.join(f'{x:6.1f}x' for x in ratios):>25s}  "
+              f"{r['max_hand_err_m'] * 1e3:7.4f}  {r['max_feet_drift_m'] * 1e6:5.2f}/"
+              f"{r['max_feet_drift_rad'] * 1e6:<6.2f}  {r['max_com_err_m'] * 1e6:6.3f}  "
+              f"{r['max_limit_violation_rad']:+.0e}  {d:.1e}, {d_dq:.1e} rad")
         out[key] = {k: v for k, v in r.items() if isinstance(v, (float, str))}
-        out[key]["first_errors_vs_placo"] = d
-        out[key]["first_dq_vs_placo_rad"] = d_dq
+        out[key].update(first_errors_vs_placo=d, first_dq_vs_placo_rad=d_dq,
+                        over_placo=dict(zip(("wall", "cpu", "best"), ratios, strict=True)))
     return out
