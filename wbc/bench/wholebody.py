@@ -81,6 +81,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.bench import peers
+from wbc.robot.model import RobotModel
 
 ROOT = Path(__file__).resolve().parents[2]
 ROBOT_YAML = ROOT / "robots" / "talos.yaml"
@@ -100,7 +101,7 @@ PLACO_REGULARIZATION = 1e-10
 class Problem:
     """The start state, the targets and the referee model (world frame, m)."""
 
-    robot: object                     # the wbc RobotModel (robots/talos.yaml)
+    robot: RobotModel                 # robots/talos.yaml
     q0: np.ndarray                    # nq 39: base (x y z qx qy qz qw), then the joints
     feet: tuple[pin.SE3, pin.SE3]     # the soles' start poses
     com_xy: np.ndarray                # the support polygon's centre (x, y)
@@ -237,7 +238,7 @@ def run_placo(n_ticks: int, warmup: int = peers.WARMUP) -> dict:
     import placo
 
     pb = problem(warmup + n_ticks)
-    txt = re.sub(r"<(visual|collision)\b.*?</\1>", "", open(pb.urdf).read(), flags=re.S)
+    txt = re.sub(r"<(visual|collision)\b.*?</\1>", "", Path(pb.urdf).read_text(), flags=re.S)
     robot = placo.RobotWrapper(pb.urdf, placo.Flags.ignore_collisions, txt)
     if list(robot.model.names)[1:] != pb.joint_names:
         raise RuntimeError("placo's model orders the joints differently: "
