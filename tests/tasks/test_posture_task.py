@@ -108,3 +108,17 @@ def test_duplicate_joints_are_an_error(baxter):
 
     with pytest.raises(ConfigError, match="listed twice"):
         PostureTask(baxter, ["right_s1", "right_s1"])
+
+
+def test_all_from_python_is_every_joint_but_the_floating_base(baxter):
+    from tests.conftest import ROOT
+    from wbc import ConfigError
+    from wbc.robot import load_robot
+
+    talos = load_robot(ROOT / "robots" / "talos.yaml")
+    task = PostureTask(talos, "all")                       # as `joints: all` in YAML
+    assert task.joints == [j for j in talos.joint_names if j != talos.floating_joint]
+    assert "root_joint" not in task.joints and len(task.index) == talos.nv - 6
+    assert PostureTask(baxter, "all").joints == list(baxter.joint_names)
+    with pytest.raises(ConfigError, match="a list of joint names or 'all'.*'right_s1'"):
+        PostureTask(baxter, "right_s1")                        # not ['r', 'i', 'g', ...]

@@ -48,16 +48,22 @@ class PostureTask(Task):
     """Drive some joints to reference values: ``S q' = K_r (q_ref ⊖ q)_S``.
 
     Args:
-        joints: joint names (default: the robot's ``recovery_joints``).
+        joints: joint names (default: the robot's ``recovery_joints``), or
+            ``"all"``: every controlled joint but a floating base (as in YAML).
         gain: ``K_r`` (1/s), scalar or one per joint.
         reference: the joints' configuration values (``nq`` per joint: the
             angles for revolute joints; default: the robot's ``reference_posture``).
     """
 
-    def __init__(self, robot: RobotModel, joints: Sequence[str] | None = None,
+    def __init__(self, robot: RobotModel, joints: Sequence[str] | str | None = None,
                  gain: float | Sequence[float] = 1.0, reference: Sequence[float] | None = None,
                  name: str = "posture") -> None:
         self.name = name
+        if isinstance(joints, str):           # one name would be split into its letters
+            if joints != "all":
+                raise ConfigError(f"joints: a list of joint names or 'all', got {joints!r}",
+                                  field="joints", value=joints, has_value=True)
+            joints = [j for j in robot.joint_names if j != robot.floating_joint]
         names = list(joints) if joints is not None else list(robot.config.recovery_joints)
         if not names:
             raise ConfigError("no joints given and the robot has no recovery_joints",
@@ -121,8 +127,6 @@ class PostureTask(Task):
     @classmethod
     def from_config(cls, config: PostureTaskConfig, robot: RobotModel) -> PostureTask:
         joints = config.joints if config.joints is not None else robot.config.recovery_joints
-        if joints == "all":
-            joints = [j for j in robot.joint_names if j != robot.floating_joint]
         task = cls(robot, joints, gain=config.gain)
         if config.reference is not None:
             task.reference = _reference_values(robot, task, config.reference)
