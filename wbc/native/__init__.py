@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import pinocchio  # noqa: F401 - loads libpinocchio and boost.python before the extension
@@ -59,8 +59,12 @@ import pinocchio  # noqa: F401 - loads libpinocchio and boost.python before the 
 if TYPE_CHECKING:
     import pinocchio as pin
 
+    from wbc.limits.base import Limit
+    from wbc.qp.hierarchy import HierarchicalSolver
     from wbc.robot.capsules import ClosestPair
-    from wbc.stack import Stack
+    from wbc.robot.model import RobotModel
+    from wbc.tasks.base import Task
+    from wbc.tasks.blend import Blend
 
 try:
     from wbc.native import _wbc_native as _ext
@@ -109,6 +113,27 @@ def warn_fallback(reason: str) -> None:
 _WEIGHT_KIND = {"beta": 1, "1 - beta": 2}
 
 
+class CompiledStack(Protocol):
+    """What :class:`NativeEngine` reads of the stack it compiles (a
+    :class:`wbc.stack.Stack`; declared here so that this module does not import
+    :mod:`wbc.stack`, which imports it: the stack chooses its engine, the engine
+    does not know the stack's module).  The tick also writes the stack's
+    ``last_beta``, ``last_pairs`` and ``_warnings`` and calls its
+    ``_rebuild_and_solve`` when the stack changed (``eng.set_owner``)."""
+
+    robot: RobotModel
+    solver: HierarchicalSolver
+    dt: float
+    #: priority levels, highest first: entries with ``.task`` and ``.weight``
+    #: (a float or ``"beta"`` / ``"1 - beta"``)
+    levels: list[list[Any]]
+    limits: list[Limit]
+    blend: Blend | None
+
+    @property
+    def tasks(self) -> list[Task]: ...
+
+
 def _add_pose(ne: NativeEngine, eng, t, kind: int, value: float, links: list[str]) -> str:
     if t.axes != "local" or t.rows is not None:
         return "a pose task compiles with local axes and no mask only"
@@ -141,7 +166,7 @@ class NativeEngine:
     has the signature and the results of :meth:`Stack.solve`.
     """
 
-    def __init__(self, stack: Stack) -> None:
+    def __init__(self, stack: CompiledStack) -> None:
         if _ext is None:
             raise NativeUnavailable(unavailable_reason())
         from wbc.tasks import PoseTask
