@@ -352,10 +352,9 @@ class Stack:
         for k, lv in enumerate(self.levels):
             if self._needs_higher:
                 ctx.set_higher(np.vstack(higher) if higher else None)
-                if k == 1 and ctx.higher_jacobian is not None and len(out[0].parts) == 1:
+                if k == 1 and ctx.higher is not None and len(out[0].parts) == 1:
                     # level 0's SVD: computed once, shared with the solver
-                    ctx.higher_null_space()
-                    out[0].svd = ctx.svd
+                    out[0].svd = ctx.higher.svd
             parts = []
             for wt in lv:
                 w = wt.value(ctx.beta)

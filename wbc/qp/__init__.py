@@ -8,7 +8,7 @@ interchangeable backends (:mod:`wbc.qp.backends`) and the paper's closed form
 
 from wbc.qp.backends import BACKENDS, available_backends, make_backend
 from wbc.qp.closed_form import paper_closed_form
-from wbc.qp.hierarchy import Constraints, HierarchicalSolver, Level
+from wbc.qp.hierarchy import Constraints, HierarchicalSolver, Level, NullSpace, null_space
 
-__all__ = ["BACKENDS", "Constraints", "HierarchicalSolver", "Level", "available_backends",
-           "make_backend", "paper_closed_form"]
+__all__ = ["BACKENDS", "Constraints", "HierarchicalSolver", "Level", "NullSpace",
+           "available_backends", "make_backend", "null_space", "paper_closed_form"]

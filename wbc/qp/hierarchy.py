@@ -413,10 +413,48 @@ def _svd(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return U, s, Vt
 
 
+def _null_from_svd(s: np.ndarray, Vt: np.ndarray, rank_tol: float) -> np.ndarray:
+    """The rows of ``Vt`` past the rank (singular values above ``rank_tol s_0``), as columns."""
+    rank = int(np.sum(s > rank_tol * s[0])) if len(s) and s[0] > 0 else 0
+    return Vt[rank:].T
+
+
 def null_space(M: np.ndarray, rank_tol: float = 1e-9) -> np.ndarray:
     """Orthonormal basis (cols, k) of the null space of ``M`` (relative SVD threshold)."""
     if M.shape[0] == 0:
         return np.eye(M.shape[1])
     _, s, Vt = _svd(M)
-    rank = int(np.sum(s > rank_tol * s[0])) if len(s) and s[0] > 0 else 0
-    return Vt[rank:].T
+    return _null_from_svd(s, Vt, rank_tol)
+
+
+class NullSpace:
+    """The null space of a stacked Jacobian ``M`` (rows x nv), computed on first
+    use by one SVD and kept: :attr:`basis` for a task's null-space reasoning
+    (the repulsion's rank test, A20-A21), :attr:`svd` for the solver, which
+    reuses it for the level whose rows ``M`` are (:attr:`Level.svd`).  The
+    rank is the number of singular values above ``rank_tol`` times the largest."""
+
+    __slots__ = ("M", "rank_tol", "_svd", "_basis")
+
+    def __init__(self, M: np.ndarray, rank_tol: float = 1e-9) -> None:
+        if M.ndim != 2 or M.shape[0] == 0:
+            raise ValueError(f"NullSpace takes a matrix with rows, got shape {M.shape}")
+        self.M = M
+        self.rank_tol = float(rank_tol)
+        self._svd: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._basis: np.ndarray | None = None
+
+    @property
+    def svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(U, s, Vt)`` of ``M`` (full matrices)."""
+        if self._svd is None:
+            self._svd = _svd(self.M)
+        return self._svd
+
+    @property
+    def basis(self) -> np.ndarray:
+        """Orthonormal basis (nv, k) of the null space of ``M``."""
+        if self._basis is None:
+            _, s, Vt = self.svd
+            self._basis = _null_from_svd(s, Vt, self.rank_tol)
+        return self._basis

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from wbc.qp.hierarchy import NullSpace
 from wbc.robot.capsules import ClosestPair
 from wbc.robot.model import RobotModel
 
@@ -53,30 +54,25 @@ class TickContext:
     q_ref: np.ndarray | None = None
     #: relative singular-value threshold of :meth:`higher_null_space`
     rank_tol: float = 1e-9
-    _null: np.ndarray | None = field(default=None, repr=False)
-    #: ``(U, s, Vt)`` of ``higher_jacobian``, once :meth:`higher_null_space` ran
-    svd: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    #: the null space of ``higher_jacobian`` (:class:`wbc.qp.NullSpace`: its SVD
+    #: on first use), None without levels above
+    higher: NullSpace | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.higher is None and self.higher_jacobian is not None:
+            self.set_higher(self.higher_jacobian)
 
     def set_higher(self, J: np.ndarray | None) -> None:
-        """Set the stacked Jacobian of the levels above (drops the cached null space)."""
+        """Set the stacked Jacobian of the levels above (and its null space, computed on use)."""
         self.higher_jacobian = J
-        self._null = None
-        self.svd = None
+        self.higher = None if J is None or J.shape[0] == 0 else NullSpace(J, self.rank_tol)
 
     def higher_null_space(self) -> np.ndarray:
         """Orthonormal basis (nv, k) of the null space of ``higher_jacobian``
-        (computed once per level and cached)."""
-        if self._null is None:
-            from wbc.qp.hierarchy import _svd
-
-            J = self.higher_jacobian
-            if J is None or J.shape[0] == 0:
-                raise ValueError("no levels above: the null space is the whole space")
-            self.svd = _svd(J)
-            s = self.svd[1]
-            rank = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
-            self._null = self.svd[2][rank:].T
-        return self._null
+        (computed once per level and cached: :attr:`wbc.qp.NullSpace.basis`)."""
+        if self.higher is None:
+            raise ValueError("no levels above: the null space is the whole space")
+        return self.higher.basis
 
 
 class Task(ABC):
