@@ -38,7 +38,7 @@ import pinocchio as pin
 
 from wbc.errors import ConfigError
 from wbc.perception.config import CapsuleSpec
-from wbc.robot.capsules import segment_point_distances
+from wbc.robot.capsules import flatten_capsules, segment_point_distances
 from wbc.robot.model import RobotModel
 
 
@@ -66,22 +66,13 @@ class CapsuleSet:
         """Capsules from ``{frame name: [capsule, ...]}``; an unknown frame is a
         :class:`ConfigError` naming ``field``."""
         model = robot.model
-        names, fids, a, b, r = [], [], [], [], []
-        for link, caps in capsules.items():
+        for link in capsules:
             if not model.existFrame(link):
                 raise ConfigError("frame not in the robot model", file=source,
                                   field=f"{field}.{link}", value=link)
-            fid = model.getFrameId(link)
-            for c in caps:
-                names.append(link)
-                fids.append(fid)
-                a.append(c.a)
-                b.append(c.b)
-                r.append(c.radius)
-        fids_arr = np.array(fids, dtype=int)
+        names, fids, a, b, r = flatten_capsules(model, capsules)
         static = np.array([model.frames[int(f)].parentJoint == 0 for f in fids], dtype=bool)
-        return cls(names, fids_arr, np.array(a, float).reshape(-1, 3),
-                   np.array(b, float).reshape(-1, 3), np.array(r, float), static)
+        return cls(names, fids, a, b, r, static)
 
     @classmethod
     def collision_model(cls, robot: RobotModel) -> CapsuleSet:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -41,6 +41,33 @@ class ClosestPair:
     normal: np.ndarray
 
 
+class CapsuleLike(Protocol):
+    """A capsule's ends ``a``, ``b`` (link frame, m) and ``radius`` (m): the robot
+    description's :class:`~wbc.config.robot.Capsule` or a perception ``CapsuleSpec``."""
+
+    a: Sequence[float]
+    b: Sequence[float]
+    radius: float
+
+
+def flatten_capsules(model: pin.Model, links: Mapping[str, Sequence[CapsuleLike]]
+                     ) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``{link: [capsule, ...]}`` as one row per capsule: ``(links, frame ids (C,),
+    a (C, 3), b (C, 3), radius (C,))``, the ends in the link frame (m).  The link
+    names must be frames of ``model`` (checked by the caller, who knows the field)."""
+    names, fids, a, b, r = [], [], [], [], []
+    for link, caps in links.items():
+        fid = model.getFrameId(link)
+        for c in caps:
+            names.append(link)
+            fids.append(fid)
+            a.append(c.a)
+            b.append(c.b)
+            r.append(c.radius)
+    return (names, np.array(fids, dtype=int), np.array(a, float).reshape(-1, 3),
+            np.array(b, float).reshape(-1, 3), np.array(r, float))
+
+
 class CapsuleModel:
     """Capsules attached to robot links; placed in the world from the frame
     placements of a pinocchio ``data`` (the robot model's, updated every tick)."""
@@ -65,17 +92,7 @@ class CapsuleModel:
     def from_config(cls, model: pin.Model, data: pin.Data,
                     links: Mapping[str, Sequence[Capsule]]) -> CapsuleModel:
         """Capsules (link frame, m) per link name of ``model``, placed by ``data``."""
-        names, fids, a, b, r = [], [], [], [], []
-        for link, caps in links.items():
-            fid = model.getFrameId(link)
-            for c in caps:
-                names.append(link)
-                fids.append(fid)
-                a.append(c.a)
-                b.append(c.b)
-                r.append(c.radius)
-        return cls(data, names, np.array(fids, dtype=int), np.array(a, float).reshape(-1, 3),
-                   np.array(b, float).reshape(-1, 3), np.array(r, float))
+        return cls(data, *flatten_capsules(model, links))
 
     def __len__(self) -> int:
         return len(self.links)
