@@ -247,11 +247,9 @@ def _report(L: dict, free: dict, out_dir: Path) -> int:
 
 
 def _figures(L: dict, robot, out_dir: Path, L_min: float, L_max: float) -> list[Path]:
-    import matplotlib
+    from wbc.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     t = L["t"]
     near = t[np.asarray(L["dist"]) < L_max]
     span = (near.min(), near.max()) if len(near) else None
@@ -267,10 +265,7 @@ def _figures(L: dict, robot, out_dir: Path, L_min: float, L_max: float) -> list[
            title="Joint angles during obstacle avoidance (cf. Fig. A1); dotted: no obstacle")
     ax.legend(ncol=4, fontsize=8)
     ax.grid(alpha=0.3)
-    f1 = out_dir / "joints.png"
-    fig.tight_layout()
-    fig.savefig(f1, dpi=120)
-    plt.close(fig)
+    f1 = save_figure(fig, out_dir / "joints.png", dpi=120)
 
     fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     axs[0].plot(t, np.asarray(L["dist"]) * 100, label="closest distance L")
@@ -288,8 +283,5 @@ def _figures(L: dict, robot, out_dir: Path, L_min: float, L_max: float) -> list[
         a.grid(alpha=0.3)
         if span:
             a.axvspan(*span, color="0.9")
-    f2 = out_dir / "distance_beta.png"
-    fig.tight_layout()
-    fig.savefig(f2, dpi=120)
-    plt.close(fig)
+    f2 = save_figure(fig, out_dir / "distance_beta.png", dpi=120)
     return [f1, f2]

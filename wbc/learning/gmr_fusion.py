@@ -224,11 +224,13 @@ class Fusion:
         axes[-1, 0].set_xlabel("t [s] (normalised time × mean duration)")
         fig.suptitle(title or f"GMR over {len(self.durations)} demonstrations "
                      f"({self.n_components} components)")
-        fig.tight_layout()
-        if path is not None:
+        if path is None:
+            fig.tight_layout()
+        else:
+            from wbc.plotting import save_figure
+
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
+            save_figure(fig, path, dpi=120)
         return fig
 
 

@@ -117,11 +117,9 @@ def distribution_figure(rows: list[dict], experiments: list[str], key: str,
                         path: Path) -> Path | None:
     """Histogram and empirical CDF of metric ``key``, one colour per
     experiment, the targets as dashed lines; None when no run has it finite."""
-    import matplotlib
+    from wbc.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     title, unit, scale, small, targets = METRICS[key]
     data = [(e, _values([r for r in rows if r.get("experiment") == e], key) * scale)
             for e in experiments]
@@ -148,10 +146,7 @@ def distribution_figure(rows: list[dict], experiments: list[str], key: str,
     ax1.legend(fontsize=7)
     ax2.grid(alpha=0.3)
     fig.suptitle(f"{title}: distribution over runs (dashed: targets)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)
 
 
 def write_sweep_report(folder: str | Path, out: str | Path | None = None,

@@ -6,22 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(plt, fig, path: Path) -> Path:
-    """Lay out, write (PNG, 110 dpi) and close a figure."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+from wbc.plotting import pyplot, save_figure
 
 
 def _shade_obstacle(ax, run, L_max: float = 0.3) -> None:
@@ -33,7 +18,7 @@ def _shade_obstacle(ax, run, L_max: float = 0.3) -> None:
 
 
 def force_figure(name: str, runs, out: Path, band: float) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(len(runs), 1, figsize=(8, 2.2 * len(runs) + 0.6), sharex=True,
                             squeeze=False)
     for ax, r in zip(axs[:, 0], runs, strict=True):
@@ -69,11 +54,11 @@ def force_figure(name: str, runs, out: Path, band: float) -> Path:
                   "interference": "Partner presses harder, then eases off (cf. Fig. C1c)",
                   "generalize": "New start, goal and a heavier box (cf. Fig. C4a)",
                   "obstacle": "Carrying past an obstacle (cf. Fig. C4b)"}[name])
-    return _save(plt, fig, out / "force.png")
+    return save_figure(fig, out / "force.png")
 
 
 def interference_figure(runs, out: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for r in runs:
         h = r.history
@@ -88,11 +73,11 @@ def interference_figure(runs, out: Path) -> Path:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.suptitle("The arm yields when the partner presses, closes in when they ease off")
-    return _save(plt, fig, out / "interference.png")
+    return save_figure(fig, out / "interference.png")
 
 
 def joints_figure(runs, out: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     r = runs[0]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     names = ["S0", "S1", "E0", "E1", "W0", "W1", "W2"]
@@ -104,11 +89,11 @@ def joints_figure(runs, out: Path) -> Path:
            title=f"Joint angles, partner {r.seed} (cf. Fig. A1)")
     ax.legend(ncol=4, fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(plt, fig, out / "joints.png")
+    return save_figure(fig, out / "joints.png")
 
 
 def trajectories_figure(runs, stage, demos, out: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     labels = ["x (m)", "y (m)", "z (m)", "squeeze (N)"]
     for d in demos:
@@ -130,7 +115,7 @@ def trajectories_figure(runs, stage, demos, out: Path) -> Path:
     for a in axs:
         a.grid(alpha=0.3)
     fig.suptitle("Generalisation of the Carry stage (cf. Fig. C3 c-f)")
-    return _save(plt, fig, out / "trajectories.png")
+    return save_figure(fig, out / "trajectories.png")
 
 
 def experiment_figures(name: str, runs, stage, demos, out: Path) -> list[Path]:
