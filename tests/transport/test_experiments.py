@@ -229,7 +229,7 @@ def test_one_seed_or_a_non_empty_partner_list_not_both(tmp_path):
         run_experiment("force-control", tmp_path, partners=[])
 
 
-def test_the_force_figure_marks_the_lift_off_and_the_partner_reflexes(tmp_path):
+def test_the_force_figure_marks_the_lift_off_and_the_partner_reflexes(tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 
     import wbc.transport.figures as F
@@ -237,12 +237,10 @@ def test_the_force_figure_marks_the_lift_off_and_the_partner_reflexes(tmp_path):
     r = _run(events=((1.8, "lift"),))
     r.felt_slips = (1.6,)
     drawn: list[Figure] = []
-    save = F._save
-    F._save = lambda plt, fig, path: (drawn.append(fig), save(plt, fig, path))[1]
-    try:
-        path = F.force_figure("generalize", [r], tmp_path, band=1.5)
-    finally:
-        F._save = save
+    save = F.save_figure
+    monkeypatch.setattr(F, "save_figure",
+                        lambda fig, path, **kw: (drawn.append(fig), save(fig, path, **kw))[1])
+    path = F.force_figure("generalize", [r], tmp_path, band=1.5)
     assert path.is_file()
     ax = drawn[0].axes[0]
     labels = ax.get_legend_handles_labels()[1]
