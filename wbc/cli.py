@@ -204,6 +204,17 @@ def _seconds(text: str) -> float:
     return v
 
 
+def _positive_minutes(text: str) -> float:
+    """A ``--minutes`` argument: a finite number of minutes > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected minutes, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of minutes > 0, got {text!r}")
+    return v
+
+
 def _int_at_least(lo: int) -> Callable[[str], int]:
     """An integer argument >= ``lo`` (argparse names the argument when it is not)."""
 
@@ -280,6 +291,8 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("sections", nargs="*", help="sections to run (default: all available)")
     p.add_argument("--json", action="store_true", help="print one JSON object keyed by section")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    p.add_argument("--minutes", type=_positive_minutes, default=None, metavar="N",
+                   help="soak: minutes of carries back to back (default 5)")
 
 
 @command("bench", "run benchmark sections and print their figures",
@@ -288,12 +301,14 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
          "pink and placo), learning (fitting and stepping beside movement_primitives), "
          "world (the simulation's real-time factor), perception (a depth frame to closest "
          "pairs), sweep (wbc sweep's runs per minute on 1 and 2 Ray workers and a 2-node "
-         "loopback cluster). With --json, stdout is one JSON object and the tables go to stderr.")
+         "loopback cluster), soak (carries back to back for --minutes: memory, tick p50/p99 "
+         "and failures over time; run only when named). With --json, stdout is one JSON "
+         "object and the tables go to stderr.")
 @arguments(_bench_args)
 def _cmd_bench(args: argparse.Namespace) -> int:
     from wbc import bench
 
-    names = args.sections or bench.available()
+    names = args.sections or bench.default_sections()
     unknown = [n for n in names if n not in bench.SECTIONS]
     if unknown:
         raise WbcError(f"unknown bench section(s) {unknown}; known: {sorted(bench.SECTIONS)}")
@@ -301,17 +316,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if missing:
         raise WbcError(f"bench section(s) {missing} are not built yet; "
                        f"available: {bench.available()}")
+    if args.minutes is not None and "soak" not in names:
+        raise WbcError(f"--minutes {args.minutes:g} is the soak's; add the section: "
+                       f"wbc bench soak --minutes {args.minutes:g}")
     results = {}
     for name in names:
+        opts = {"minutes": args.minutes} if name == "soak" else {}
         if args.json:
             # keep stdout pure JSON: tables go to stderr
             old, sys.stdout = sys.stdout, sys.stderr
             try:
-                results[name] = bench.run_section(name, quick=args.quick)
+                results[name] = bench.run_section(name, quick=args.quick, **opts)
             finally:
                 sys.stdout = old
         else:
-            results[name] = bench.run_section(name, quick=args.quick)
+            results[name] = bench.run_section(name, quick=args.quick, **opts)
     if args.json:
         print(json.dumps(results, indent=2))
     return EXIT_OK

@@ -20,7 +20,11 @@ SECTIONS: dict[str, str] = {
     "world": "wbc.bench.world",
     "perception": "wbc.bench.perception",
     "sweep": "wbc.bench.sweep",
+    "soak": "wbc.bench.soak",
 }
+
+#: sections run only when named (``wbc bench soak``): they take minutes by design
+ON_REQUEST: frozenset[str] = frozenset({"soak"})
 
 
 def available() -> list[str]:
@@ -32,6 +36,13 @@ def available() -> list[str]:
     return out
 
 
-def run_section(name: str, quick: bool = False) -> dict[str, Any]:
+def default_sections() -> list[str]:
+    """What ``wbc bench`` runs with no section named: the available ones but
+    :data:`ON_REQUEST`."""
+    return [n for n in available() if n not in ON_REQUEST]
+
+
+def run_section(name: str, quick: bool = False, **options: Any) -> dict[str, Any]:
+    """Run section ``name``; ``options`` are its own (``minutes`` of ``soak``)."""
     module = importlib.import_module(SECTIONS[name])
-    return module.run(quick=quick)
+    return module.run(quick=quick, **options)
