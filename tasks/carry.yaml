@@ -36,6 +36,13 @@ blend:
   tasks: [repulsion]
 constraints:
   - type: joint_position
+    # rad: the commands stay this far inside the URDF range, so the measured
+    # joints stay inside it too.  A position servo under load does not stop on
+    # its set-point: with the command held at a limit while the avoidance
+    # pushes, the measured joint went past it by up to 4.7 mrad (w0; s1 1.5
+    # mrad), over the approaches of scenarios/approaches/ (partners 1-4,
+    # 0.6 m/s; issue 20).  10 mrad is twice that, 0.3-0.6 % of a joint's range.
+    margin: 0.02
   - type: joint_velocity
   - type: joint_acceleration
     # rad/s^2.  Baxter publishes no acceleration limits.  What its actuators

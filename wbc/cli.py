@@ -364,6 +364,10 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
                    help="scenario YAML (default: scenarios/default.yaml)")
     p.add_argument("--perception", action="store_true",
                    help="obstacles from the depth camera instead of the world's ground truth")
+    p.add_argument("--separation", action="store_true",
+                   help="run the separation supervisor (ISO/TS 15066 speed and separation "
+                        "monitoring: slows, then stops the carry when a person comes too near, "
+                        "too fast; docs/transport.md)")
     _force_arg(p)
     _view_args(p)
 
@@ -396,7 +400,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                       label="wbc experiment"), \
             _seeing(args, args.name, args.scenario) as hook:
         res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
-                             progress=say, hook=hook, partners=args.partners)
+                             progress=say, hook=hook, partners=args.partners,
+                             separation=args.separation)
         w, med = res["worst"], res["median"]
         several = len(res["partners"]) > 1
         print(f"{args.name}: over partners {res['partners']}"

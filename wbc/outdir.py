@@ -40,7 +40,7 @@ LOCK_NAME = ".wbc.lock"
 #: what wbc writes into a results folder (files, folders and globs); what
 #: ``--force`` removes, and what makes a folder "hold results"
 RESULT_FILES = ("metrics.json", "runs.npz", "carry_stage.json", "demos", "log.npz",
-                "force.png", "joints.png", "trajectories.png", "interference.png",
+                "force.png", "joints.png", "trajectories.png", "interference.png", "separation.png",
                 "distance_beta.png", "report.html", "runs.jsonl", "sweep.json", "variants",
                 "worst", "sweep_*.png")
 

@@ -22,6 +22,7 @@ from pydantic import ConfigDict, Field
 
 from wbc.config.base import Strict
 from wbc.config.loader import load_model
+from wbc.config.separation import SeparationConfig
 
 #: 1/s, the carry's integral gain on the EE position error, on top of the pose
 #: task's K_e = 5 (the stack's): the load the servos give way to changes as the
@@ -86,6 +87,9 @@ class CarryConfig(Strict):
     pose_task: Annotated[str, Field(min_length=1)] = "pose"
     #: the name of the stack's posture task whose reference the policy sets
     posture_task: Annotated[str, Field(min_length=1)] = "posture"
+    #: the separation supervisor (ISO/TS 15066 speed and separation monitoring,
+    #: :mod:`wbc.transport.supervisor`): a stage ``separation`` after ``obstacles``
+    separation: SeparationConfig = Field(default_factory=SeparationConfig)
 
 
 def load_carry_config(data: CarryConfig | Mapping[str, Any] | str | Path | None = None,

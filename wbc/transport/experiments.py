@@ -59,6 +59,8 @@ class CarryRun:
     interference: tuple[tuple[float, float, float, float], ...] = ()
     #: when the partner felt the box slip under their palms (s): their slip reflexes
     felt_slips: tuple[float, ...] = ()
+    #: the separation supervisor's stop distance (m; nan without the supervisor)
+    stop_distance: float = float("nan")
 
 
 def _scenario(path: str | Path | None):
@@ -90,7 +92,7 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
           start: np.ndarray | None = None, goal_shift: np.ndarray | None = None,
           force_scale: float = 1.0, perception: bool = False,
           hook: Callable | None = None, perception_pad: float = 0.0,
-          stack: str | Path | None = None) -> CarryRun:
+          stack: str | Path | None = None, separation: bool = False) -> CarryRun:
     """One carry in ``sc`` with partner ``seed``; returns the logs.
 
     ``goal_shift`` (m, world): the carry's displacement (default: the learned
@@ -100,7 +102,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
     ``perception_pad`` (m; :class:`~wbc.transport.sources.PaddedObstacles`);
     ``hook(controller, world)`` is called before the carry starts (e.g. to
     attach a live view); ``stack``: the task stack YAML (default
-    :data:`CARRY_STACK`, ``tasks/carry.yaml``)."""
+    :data:`CARRY_STACK`, ``tasks/carry.yaml``); ``separation``: run the
+    separation supervisor (:mod:`wbc.transport.supervisor`, its default settings)."""
     from wbc.config.carry import CarryConfig
     from wbc.control.admittance import AdmittanceController, AdmittanceGains
     from wbc.stack import load_stack
@@ -139,7 +142,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
             source = TruthObstacles(world.truth, max(0.5, stack.repulsion.L_max + 0.1)
                                     if stack.repulsion is not None else 0.5)
     # the loop's settings are the carry's (wbc/config/carry.py), from the scenario's cue
-    ctrl = CarryController(world.robot, stack, stage, CarryConfig(start_time=s.carry.start_time),
+    cfg = CarryConfig(start_time=s.carry.start_time, separation={"enabled": separation})
+    ctrl = CarryController(world.robot, stack, stage, cfg,
                            admittance=AdmittanceController(AdmittanceGains(
                                K_i=[0.0, 0.0, CARRY_FORCE_INTEGRAL])) if force_control else None,
                            obstacles=source)
@@ -151,7 +155,9 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
                    (model.limits.q_min, model.limits.q_max),
                    stack.repulsion.L_min if stack.repulsion else 0.1, ctrl.config.grasp_ramp,
                    tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference),
-                   world.truth.felt_slips)
+                   world.truth.felt_slips,
+                   ctrl.supervisor.stop_distance if ctrl.supervisor is not None
+                   else float("nan"))
     world.close()
     return run
 
@@ -253,6 +259,10 @@ def metrics(run: CarryRun, interference: bool = False) -> dict:
         "carried_force_err_max_N": emax(in_carry & (t_s >= (lift if lift else run.t_cue) + 0.5)),
         "grasp_force_err_max_N": emax((t_s >= run.grasp_ramp) & (t_s < run.t_cue)),
     }
+    if "pace" in L and len(L["pace"]) > 1:     # the carry's pace (the separation supervisor's)
+        after = t >= run.t_cue
+        out["pace_min"] = float(np.min(L["pace"][after])) if after.any() else 1.0
+        out["carry_delay_s"] = float(np.sum(1.0 - L["pace"][after]) * (t[1] - t[0]))
     if interference:
         out.update(interference_metrics(run))
     return out
@@ -322,7 +332,7 @@ def _median(per: dict[str, dict]) -> dict:
 
 
 def experiment_setup(name: str, sc, stage, perception: bool = False,
-                     hook: Callable | None = None):
+                     hook: Callable | None = None, separation: bool = False):
     """The world and the carry's options of experiment ``name`` in scenario
     ``sc`` once the Carry stage is learned (in ``sc`` as it is): ``(scenario,
     kwargs of carry())``.  ``interference`` scripts the partner's push (in the
@@ -338,7 +348,7 @@ def experiment_setup(name: str, sc, stage, perception: bool = False,
         sc.partner.interference = [Interference(start=4.2, delta=8.0, rise=0.4, hold=1.0),
                                    Interference(start=6.5, delta=-6.0, rise=0.4, hold=1.0)]
     kw = dict(force_control=name != "position-only", obstacles=name == "obstacle",
-              perception=perception, hook=hook)
+              perception=perception, hook=hook, separation=separation)
     if name == "generalize":
         sc, kw2 = _generalized(sc, stage)
         kw.update(kw2)
@@ -346,10 +356,12 @@ def experiment_setup(name: str, sc, stage, perception: bool = False,
 
 
 def partner_run(name: str, sc, stage, seed: int, perception: bool = False,
-                hook: Callable | None = None) -> tuple[CarryRun, dict]:
+                hook: Callable | None = None, separation: bool = False
+                ) -> tuple[CarryRun, dict]:
     """Experiment ``name``'s carry with partner ``seed`` in scenario ``sc`` with
-    the learned ``stage``: the run and its metrics (:func:`metrics`)."""
-    sc2, kw = experiment_setup(name, sc, stage, perception, hook)
+    the learned ``stage``: the run and its metrics (:func:`metrics`);
+    ``separation``: with the separation supervisor."""
+    sc2, kw = experiment_setup(name, sc, stage, perception, hook, separation)
     run = carry(sc2, stage, seed=seed, **kw)
     return run, metrics(run, name == "interference")
 
@@ -378,7 +390,7 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
                    scenario: str | Path | None = None, perception: bool = False,
                    progress: Callable[[str], None] | None = None,
                    hook: Callable | None = None,
-                   partners: Sequence[int] | None = None) -> dict:
+                   partners: Sequence[int] | None = None, separation: bool = False) -> dict:
     """Run experiment ``name``; write ``out/metrics.json`` and figures; return the metrics.
 
     The partners are ``seed`` alone, or ``partners``, or by default the four of
@@ -387,7 +399,8 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     partners than four: ``--partners 1-16``).  ``hook(controller, world)``, if
     given, is called before every run of the controller (the four
     demonstrations, then each partner's carry), e.g. to attach a live view
-    (``wbc.viz.feed.Watch.attach``).
+    (``wbc.viz.feed.Watch.attach``).  ``separation``: the carries run the
+    separation supervisor (:mod:`wbc.transport.supervisor`).
 
     Nothing finished is lost: ``metrics.json`` is rewritten (atomically,
     :func:`wbc.outdir.write_json`) as each partner finishes, with ``complete``
@@ -420,7 +433,8 @@ def run_experiment(name: str, out: str | Path, seed: int | None = None,
     try:
         for s_ in seeds:
             say(f"carrying with partner {s_}")
-            run, per[f"partner_{s_}"] = partner_run(name, sc, stage, s_, perception, hook)
+            run, per[f"partner_{s_}"] = partner_run(name, sc, stage, s_, perception, hook,
+                                                    separation)
             runs.append(run)
             write_json(out / "metrics.json", summarize(name, per, seeds))
     except BaseException as exc:

@@ -78,6 +78,7 @@ from wbc.stack import Stack
 from wbc.transport.pipeline import Pipeline
 from wbc.transport.posture import TaskReference, posture_policy
 from wbc.transport.stages import CarryStage, Force, Obstacles, Record, Send, Sense, Solve, Targets
+from wbc.transport.supervisor import SeparationSupervisor
 from wbc.transport.tick import ControlLog, Tick
 
 __all__ = ["CarryController", "ControlLog", "LoopObserver", "NoObstacles", "ObstacleSource",
@@ -205,9 +206,15 @@ class CarryController:
                                 self.model.q_ref)
         self.command = Send(robot)
         self.record = Record(self.log)
+        rep = stack.repulsion
+        #: the separation supervisor (None when ``config.separation.enabled`` is off)
+        self.supervisor = (SeparationSupervisor(self.model, cfg.separation, self.dt,
+                                                rep.L_min if rep is not None else 0.1)
+                           if cfg.separation.enabled else None)
         self.pipeline = Pipeline([
             Sense(robot, self.model, cfg.integrate, cfg.resync, update=stack.update),
             Obstacles(source),
+            *([self.supervisor] if self.supervisor is not None else []),
             Targets(stage, self.dt, cfg.start_time, cfg.grasp_ramp),
             Force(admittance, self.dt, cfg.start_time, cfg.grasp_gain, cfg.grasp_release),
             Solve(stack, pose, policy, None if posture is None else TaskReference(posture),

@@ -59,7 +59,7 @@ class CarryStage(Protocol):
 class Sense:
     """``"sense"``: read the robot.
 
-    Writes ``q`` (the measured joints), ``ee`` (the EE position from the
+    Writes ``q`` (the measured joints), ``dq`` (their velocities), ``ee`` (the EE position from the
     controller's model at ``q``), ``R`` (the EE orientation at the first tick,
     held through the carry: the paper keeps it constant), ``wrench`` (the latest
     F/T sample) and ``q_base``, θ_c: the previous command (``integrate="command"``),
@@ -82,7 +82,9 @@ class Sense:
         self.rotation: np.ndarray | None = None
 
     def __call__(self, tick: Tick) -> None:
-        q = self.robot.joint_state().q
+        js = self.robot.joint_state()
+        q = js.q
+        tick.dq = js.dq
         prev = tick.q_prev
         if prev is None or self.integrate == "measured":
             tick.q_base = q.copy()
@@ -317,6 +319,9 @@ class Record:
         log.min_dist.append(min((p.distance for p in tick.pairs), default=float("inf")))
         log.ok.append(tick.ok)
         log.force_status.append(tick.force_status)
+        log.pace.append(tick.pace)
+        log.separation.append(tick.separation or "")
+        log.protective.append(tick.protective)
 
     def stopped(self, tick: Tick) -> None:
         """The run ended early at ``tick``: why, and the tick's messages (no row)."""

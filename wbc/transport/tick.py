@@ -28,7 +28,7 @@ class Tick:
     run's start (s); ``q_prev`` the previous command θ_d (rad; None on the
     controller's first tick).
 
-    [sense] ``q`` the measured joints (rad); ``q_base`` θ_c, the joints the
+    [sense] ``q`` the measured joints (rad), ``dq`` their velocities (rad/s); ``q_base`` θ_c, the joints the
     command is integrated from (rad); ``ee`` the EE position from the
     controller's model at ``q`` (m); ``R`` the EE orientation held through the
     carry (the grasp's, 3x3; also the force frame's rotation); ``wrench`` the
@@ -36,7 +36,9 @@ class Tick:
 
     [obstacles] ``pairs`` the closest robot-obstacle pairs; ``pace`` in [0, 1]:
     how fast the stage advances and the arm moves this tick (the source's
-    ``speed_scale``; a stage may lower it).
+    ``speed_scale``; a stage may lower it).  [separation] ``separation`` the
+    supervisor's state (``"clear"``, ``"slow"``, ``"stop"``; None without one),
+    ``protective`` its protective separation distance S_p (m).
 
     [targets] ``sample`` the stage primitive's sample (DMP target position and
     velocity, expected squeeze); ``moving`` whether the stage advanced this
@@ -65,12 +67,16 @@ class Tick:
     # sense
     q: np.ndarray = field(default_factory=lambda: np.zeros(0))
     q_base: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     ee: np.ndarray = field(default_factory=lambda: np.zeros(3))
     R: np.ndarray = field(default_factory=lambda: np.eye(3))
     wrench: WrenchSample | None = None
     # obstacles
     pairs: Sequence[ClosestPair] = ()
     pace: float = 1.0
+    # separation
+    separation: str | None = None
+    protective: float = float("nan")
     # targets
     sample: Any = None
     moving: bool = False
@@ -107,8 +113,10 @@ class ControlLog:
     squeeze axis (m, > 0 towards the box); ``f_d`` the expected squeeze, ``f_meas`` the
     filtered measured squeeze, ``f_raw`` the latest raw F/T sample's squeeze
     (N) and ``f_t`` the time that sample was taken (s); ``beta``, ``min_dist``
-    (m, inf without obstacle), ``ok`` (the QP solved), ``force_status``.
-    ``stopped`` says why the run ended early (None if it did not); ``messages``
+    (m, inf without obstacle), ``ok`` (the QP solved), ``force_status``;
+    ``pace`` the phase's speed this tick (1 nominal), ``separation`` the
+    separation supervisor's state and ``protective`` its S_p (m;
+    :mod:`wbc.transport.supervisor`).  ``stopped`` says why the run ended early (None if it did not); ``messages``
     what the loop reported (a re-synchronised command, an unsolved tick).
     """
 
@@ -127,11 +135,14 @@ class ControlLog:
     min_dist: list[float] = field(default_factory=list)
     ok: list[bool] = field(default_factory=list)
     force_status: list[str] = field(default_factory=list)
+    pace: list[float] = field(default_factory=list)
+    separation: list[str] = field(default_factory=list)
+    protective: list[float] = field(default_factory=list)
     stopped: str | None = None
     messages: list[str] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log as numpy arrays."""
         keys = ("t", "q", "q_cmd", "ee", "x_d", "offset", "offset_n", "f_d", "f_meas", "f_raw",
-                "f_t", "beta", "min_dist", "ok")
+                "f_t", "beta", "min_dist", "ok", "pace", "separation", "protective")
         return {k: np.asarray(getattr(self, k)) for k in keys}
