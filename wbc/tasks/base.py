@@ -168,37 +168,16 @@ class Masked:
         if not m.any():
             raise _field_error("an all-zero mask leaves the task no row", "mask", list(mask or []))
         self.mask = m
+        #: the kept rows (indices into the unmasked rows), or None when all are kept
+        self.rows: np.ndarray | None = None if m.all() else np.flatnonzero(m)
         w = _per_row(axis_weights, n, "axis_weights")
         if not (np.all(np.isfinite(w)) and np.all(w > 0)):
             raise _field_error("axis weights must be finite and > 0 (mask a row to drop it)",
                                "axis_weights", w.tolist())
         self.axis_weights = w
-        #: rows released at run time (:meth:`set_relaxed`), on top of the mask
-        self.relaxed: tuple[int, ...] = ()
-        self._keep(m)
-
-    def _keep(self, m: np.ndarray) -> None:
-        #: the kept rows (indices into the unmasked rows), or None when all are kept
-        self.rows: np.ndarray | None = None if m.all() else np.flatnonzero(m)
-        w = self.axis_weights
         kept = w if self.rows is None else w[self.rows]
         #: per-row cost weights of the kept rows, or None when all are 1
         self.row_weight = None if np.all(kept == 1.0) else kept
-
-    def set_relaxed(self, rows: Sequence[int] = ()) -> None:
-        """Release ``rows`` (indices of the unmasked rows) at run time: like a
-        mask, their directions go to the lower levels, until ``set_relaxed(())``
-        takes them back; the configured ``mask`` stays (issue 20: the separation
-        supervisor relaxes the rotation about the squeeze axis)."""
-        rel = tuple(sorted({int(r) for r in rows}))
-        if any(not 0 <= r < self.size for r in rel):
-            raise ValueError(f"{self!r}: rows to relax must be in 0..{self.size - 1}, got {rel}")
-        m = self.mask.copy()
-        m[list(rel)] = False
-        if not m.any():
-            raise ValueError(f"{self!r}: relaxing rows {rel} leaves the task no row")
-        self.relaxed = rel
-        self._keep(m)
 
     def _terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(e, J, ff)`` of every row before masking: the error, the Jacobian and
