@@ -331,8 +331,9 @@ def _partner_list(spec: str) -> list[int]:
 def _experiment_args(p: argparse.ArgumentParser) -> None:
     from wbc.transport.experiments import EXPERIMENTS
 
-    p.add_argument("name", choices=EXPERIMENTS, help="which experiment: "
-                   + ", ".join(EXPERIMENTS))
+    p.add_argument("name", choices=(*EXPERIMENTS, "faults"), help="which experiment: "
+                   + ", ".join(EXPERIMENTS) + "; or faults: each fault inside the loop, one "
+                   "short carry and a figure each (issue 16)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (metrics.json, figures, the learned model)")
     who = p.add_mutually_exclusive_group()
@@ -362,6 +363,9 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
 @arguments(_experiment_args)
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from wbc.transport.experiments import run_experiment
+
+    if args.name == "faults":
+        return _cmd_faults(args)
 
     def say(msg: str) -> None:
         if _stderr_is_tty():
@@ -394,6 +398,40 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if failed:
         print(f"wbc experiment: target failed: the box was {' and '.join(failed)} "
               "(see metrics.json, per partner)", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _cmd_faults(args: argparse.Namespace) -> int:
+    """``wbc experiment faults --out DIR``: wbc.transport.fault_runs."""
+    from wbc.outdir import open_results
+    from wbc.transport.fault_runs import run_faults
+
+    given = [f"--{k}" for k in ("seed", "partners", "scenario") if getattr(args, k) is not None]
+    given += ["--perception"] if args.perception else []
+    given += ["--view"] if getattr(args, "view", None) is not None else []
+    given += ["--record"] if getattr(args, "record", None) else []
+    if given:
+        raise WbcError(f"{', '.join(given)}: not for the fault runs (each is a short carry "
+                       "in the default scenario with partner 1)")
+    with open_results(args.out, _command_line(args), force=args.force,
+                      label="wbc experiment"):
+        res = run_faults(args.out, progress=lambda m: print(f"  {m} ...", file=sys.stderr))
+    bad = []
+    print("faults: each a short carry with the fault injected (default scenario, partner 1)")
+    for name, r in res["faults"].items():
+        c = r["commands"]
+        ok = c["finite"] and c["within_position"] and c["within_velocity"]
+        bad += [] if ok else [name]
+        first = next((m for m in r["messages"]), "no message")
+        print(f"  {name:16s} {'stop at %.2f s' % r['ended_s'] if r['stopped'] else 'no stop':16s}"
+              f" commands {'ok' if ok else 'OUT OF LIMITS'}; first message: {first}")
+    print(f"  summary: {Path(args.out) / 'faults.json'}")
+    for f in res["figures"]:
+        print(f"  figure:  {f}")
+    if bad:
+        print(f"wbc experiment faults: target failed: a non-finite or out-of-limit command in "
+              f"{', '.join(bad)}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 

@@ -344,8 +344,8 @@ def test_observers_are_told_of_each_run_and_tick_and_nothing_is_wrapped(kinemati
 
     robot, ctrl, _ = kinematic()
     obs = ctrl.observe(Events())
-    assert ctrl.pipeline.names == ("sense", "obstacles", "targets", "force", "stack", "command",
-                                   "log")
+    assert ctrl.pipeline.names == ("sense", "servo", "obstacles", "clearance", "targets",
+                                   "force", "load", "stack", "guard", "command", "log")
     ctrl.run(0.05)
     ctrl.run(0.02)
     assert obs.events == [("start", 5), *[("tick", k) for k in range(5)], ("end", 5),

@@ -231,7 +231,7 @@ def test_a_stale_sensor_holds_the_arm_and_a_silent_one_stops_the_run():
     tick = _tick(t=0.6, wrench=_wrench(5.0), f_d=5.0)
     force(tick)
     assert tick.force_status == "stop" and tick.stop == \
-        "force sensor silent for 0.5 s at t = 0.60 s"
+        "force sensor silent for 0.5 s at t = 0.60 s (no fresh, valid F/T sample)"
 
 
 # ------------------------------------------------------------------ stack

@@ -18,9 +18,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, model_validator
 
-from wbc.config.base import Strict
+from wbc.config.base import FieldError, Strict
 from wbc.config.loader import load_model
 
 #: 1/s, the carry's integral gain on the EE position error, on top of the pose
@@ -44,6 +44,43 @@ PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegative = Annotated[float, Field(ge=0.0)]
 #: the posture-reference policies (:mod:`wbc.transport.posture`)
 PostureReferenceName = Literal["track", "hold", "grasp", "model"]
+
+
+Fraction = Annotated[float, Field(gt=0.0, lt=1.0)]
+
+
+class MonitorConfig(Strict):
+    """The loop's fault monitors (:mod:`wbc.transport.monitors`,
+    :mod:`wbc.control.wrench_gate`; docs/transport.md, "Faults inside the
+    loop"): what each one detects from the sensors alone, in SI units."""
+
+    model_config = ConfigDict(frozen=True)
+
+    #: the monitors on (off: the loop as before them, no gate, no checks)
+    enabled: bool = True
+    #: N, the F/T gate: a sample whose force differs from the last accepted one by
+    #: more than this is rejected as a spike (treated as missing) ...
+    spike_jump: PositiveFloat = 15.0
+    #: ... unless it is the ``spike_confirm``-th in a row of rejected samples that
+    #: agree with each other (within spike_jump): then the level really changed
+    spike_confirm: Annotated[int, Field(ge=2, le=50)] = 4
+    #: the load is lost (the partner let go, the box slipped out) when, after the
+    #: cue, the filtered squeeze stays below this fraction of the expected one ...
+    load_fraction: Fraction = 0.3
+    #: s, ... for this long ...
+    load_time: PositiveFloat = 0.15
+    #: N, ... while the expected squeeze is at least this
+    load_min_force: PositiveFloat = 2.0
+    #: inside the repulsion's L_min the pace falls linearly from 1 at L_min to 0
+    #: at this fraction of L_min (the carry holds its phase; the repulsion works on)
+    clearance_hold: Fraction = 0.5
+    #: s, once clear the pace returns to 1 over this (no faster)
+    clearance_recover: PositiveFloat = 0.5
+    #: rad, a servo fault: a joint more than this from the command integrated from
+    #: the controller's own increments ...
+    servo_error: PositiveFloat = 0.08
+    #: s, ... for this long: the arm stops, naming the joint
+    servo_time: PositiveFloat = 0.2
 
 
 class CarryConfig(Strict):
@@ -86,6 +123,17 @@ class CarryConfig(Strict):
     pose_task: Annotated[str, Field(min_length=1)] = "pose"
     #: the name of the stack's posture task whose reference the policy sets
     posture_task: Annotated[str, Field(min_length=1)] = "posture"
+    #: the fault monitors' thresholds (:class:`MonitorConfig`)
+    monitors: MonitorConfig = Field(default_factory=MonitorConfig)
+
+    @model_validator(mode="after")
+    def _servo_below_resync(self) -> CarryConfig:
+        if self.monitors.enabled and not self.monitors.servo_error < self.resync:
+            raise FieldError(f"the servo monitor's threshold must be below resync "
+                             f"({self.resync:g} rad): the loop re-synchronises its command "
+                             "first otherwise", ("monitors", "servo_error"),
+                             self.monitors.servo_error)
+        return self
 
 
 def load_carry_config(data: CarryConfig | Mapping[str, Any] | str | Path | None = None,

@@ -32,6 +32,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from wbc.config.base import FieldError, Strict
+from wbc.config.faults import Fault
 from wbc.config.loader import load_model
 from wbc.config.person import PARAMETERS as PERSON_PARAMETERS
 from wbc.errors import ConfigError
@@ -426,6 +427,8 @@ class Scenario(Strict):
     camera: CameraConfig = Field(default_factory=CameraConfig)
     ft_sensor: FTSensorConfig = Field(default_factory=FTSensorConfig)
     physics: PhysicsConfig = Field(default_factory=PhysicsConfig)
+    #: faults injected into the world (:mod:`wbc.config.faults`, :mod:`wbc.world.faults`)
+    faults: list[Fault] = Field(default_factory=list)
     #: the scenario file (set by :func:`load_scenario`), for relative paths and errors
     source: Path | None = Field(default=None, exclude=True)
 
@@ -435,6 +438,11 @@ class Scenario(Strict):
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"obstacle names must be unique, repeated: {dup}")
+        for i, f in enumerate(self.faults):
+            name = getattr(f, "obstacle", None)
+            if name is not None and name not in names:
+                raise FieldError(f"no obstacle of that name in obstacles (known: {names})",
+                                 ("faults", i, "obstacle"), name)
         if not self.carry.start_time < self.duration:
             raise FieldError(f"the lift cue must come before the end of the scenario "
                              f"(duration {self.duration:g} s)", ("carry", "start_time"),

@@ -71,10 +71,12 @@ import numpy as np
 
 from wbc.config.carry import CarryConfig, load_carry_config
 from wbc.control.admittance import AdmittanceController
+from wbc.control.wrench_gate import WrenchGate
 from wbc.errors import ConfigError
 from wbc.interface import ObstacleSource, RobotInterface
 from wbc.robot.capsules import ClosestPair
 from wbc.stack import Stack
+from wbc.transport.monitors import add_monitors
 from wbc.transport.pipeline import Pipeline
 from wbc.transport.posture import TaskReference, posture_policy
 from wbc.transport.stages import CarryStage, Force, Obstacles, Record, Send, Sense, Solve, Targets
@@ -203,18 +205,25 @@ class CarryController:
         self._q_prev: np.ndarray | None = None     # θ_c carried from tick to tick
         policy = posture_policy(cfg.posture_reference, cfg.posture_release, self.dt,
                                 self.model.q_ref)
-        self.command = Send(robot)
+        self.command = Send(robot, self.model.limits.v_max, self.dt)
         self.record = Record(self.log)
+        mon = cfg.monitors
+        gate = WrenchGate(mon.spike_jump, mon.spike_confirm) if mon.enabled else None
         self.pipeline = Pipeline([
             Sense(robot, self.model, cfg.integrate, cfg.resync, update=stack.update),
             Obstacles(source),
             Targets(stage, self.dt, cfg.start_time, cfg.grasp_ramp),
-            Force(admittance, self.dt, cfg.start_time, cfg.grasp_gain, cfg.grasp_release),
+            Force(admittance, self.dt, cfg.start_time, cfg.grasp_gain, cfg.grasp_release,
+                  gate=gate),
             Solve(stack, pose, policy, None if posture is None else TaskReference(posture),
                   cfg.integrate, cfg.sag_gain, cfg.avoid_sag_gain),
             self.command,
             self.record,
         ])
+        if mon.enabled:       # the fault monitors (wbc/transport/monitors.py)
+            rep = getattr(stack, "repulsion", None)
+            add_monitors(self.pipeline, mon, self.model, self.dt, cfg.start_time,
+                         None if rep is None else float(rep.L_min))
 
     def observe(self, observer: LoopObserver) -> LoopObserver:
         """Add an observer of the runs (told in the order added); returns it."""
@@ -236,8 +245,7 @@ class CarryController:
                 tick = Tick(k, n, t0 + k * self.dt, t0, self._q_prev)
                 self.pipeline(tick)   # sense, obstacles, targets, force, stack, command, log
                 if tick.stop is not None:          # the safe stop: hold the measured joints
-                    self._q_prev = tick.q_base
-                    self.command.stop(tick)
+                    self._q_prev = self.command.stop(tick)
                     self.record.stopped(tick)
                     break
                 self._q_prev = tick.q_sent

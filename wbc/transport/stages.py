@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.control.admittance import AdmittanceController, ForceStatus
+from wbc.control.wrench_gate import WrenchGate
 from wbc.interface import ObstacleSource, RobotInterface
 from wbc.profiles import min_jerk
 from wbc.robot.model import RobotModel
@@ -111,12 +112,20 @@ class Obstacles:
 
     def __init__(self, source: ObstacleSource) -> None:
         self.source = source
+        self._pace = 1.0
 
     def __call__(self, tick: Tick) -> None:
         tick.pairs = self.source.pairs(tick.t, tick.q)
         tick.pace = float(self.source.speed_scale)
         if tick.pace <= 0.0:
             tick.hold = "the obstacle source sees nothing fresh"
+        was, self._pace = self._pace, tick.pace
+        if tick.pace <= 0.0 < was and tick.k > 0:
+            tick.say("obstacle source silent (speed scale 0): holding the arm")
+        elif tick.pace < 1.0 <= was and tick.k > 0:
+            tick.say(f"obstacle source stale (speed scale {tick.pace:.2f}): slowing the carry")
+        elif tick.pace >= 1.0 > was and tick.k > 0:
+            tick.say("obstacle source fresh again: full pace")
 
 
 class Targets:
@@ -168,18 +177,28 @@ class Force:
     (minimum jerk).  A stale sensor holds the arm; a silent one past the
     controller's ``stop_after`` ends the run.  Without an admittance controller
     (position control) the offset stays zero and ``force_status`` is ``"off"``.
+
+    With a ``gate`` (:class:`wbc.control.wrench_gate.WrenchGate`, the loop's
+    default) each new sample is judged before the admittance sees it: a
+    non-finite or spiking one is rejected, treated as missing (it ages the
+    sensor: stale, hold, stop) and said in the log; so is every change of the
+    sensor's status (stale: holding; fresh again: resuming).
     """
 
     name = "force"
 
     def __init__(self, admittance: AdmittanceController | None, dt: float,
                  start_time: float = 1.0, grasp_gain: float = 0.5,
-                 grasp_release: float = 0.5) -> None:
+                 grasp_release: float = 0.5, gate: WrenchGate | None = None) -> None:
         self.admittance = admittance
         self.dt = float(dt)
         self.start_time = float(start_time)
         self.grasp_gain = float(grasp_gain)
         self.grasp_release = float(grasp_release)
+        self.gate = gate
+        self._rejected = 0
+        self._seq: int | None = None
+        self._status = ForceStatus.NO_SAMPLE
 
     def gain_scale(self, t: float) -> float:
         """The admittance's force-gain scale at ``t`` (s)."""
@@ -193,8 +212,20 @@ class Force:
             tick.f_meas = ws.squeeze
         if adm is None:
             return
-        if ws is not None:
-            adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
+        if ws is not None and ws.seq != self._seq:
+            self._seq = ws.seq
+            why = None if self.gate is None else self.gate.check(ws)
+            if why is None:
+                if self.gate is not None and self._rejected:
+                    tick.say(f"F/T samples accepted again (seq {ws.seq}) after "
+                             f"{self._rejected} rejected")
+                self._rejected = 0
+                adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
+            else:
+                if not self._rejected:
+                    tick.say(f"F/T sample seq {ws.seq} (t = {ws.t:.3f} s) rejected: {why}; "
+                             "treated as missing")
+                self._rejected += 1
         off = adm.step(t, self.dt, np.array([0.0, 0.0, tick.f_d]), self.gain_scale(t),
                        integrate=t >= self.start_time)        # no integral on the stand
         R = tick.R
@@ -205,9 +236,17 @@ class Force:
         if adm.force is not None:
             tick.f_meas = float(adm.force[2])
         if adm.status is ForceStatus.STOP:
-            tick.stop = f"force sensor silent for {adm.stop_after} s at t = {t:.2f} s"
+            tick.stop = (f"force sensor silent for {adm.stop_after} s at t = {t:.2f} s "
+                         "(no fresh, valid F/T sample)")
         elif adm.status is ForceStatus.STALE:
             tick.hold = "the force sensor is stale"
+        if adm.status is not self._status:
+            if adm.status is ForceStatus.STALE:
+                tick.say(f"force sensor stale (no valid sample for {adm.stale_after} s): "
+                         "holding the arm")
+            elif adm.status is ForceStatus.OK and self._status is ForceStatus.STALE:
+                tick.say("force sensor fresh again: resuming")
+            self._status = adm.status
 
 
 class Solve:
@@ -275,20 +314,38 @@ class Solve:
 
 class Send:
     """``"command"``: send ``θ_d`` with ``q'`` as velocity feed-forward; what was
-    sent is the next tick's θ_c (``integrate="command"``)."""
+    sent is the next tick's θ_c (``integrate="command"``).
+
+    The safe stop (:meth:`stop`) commands the measured joints, reached from the
+    last command sent no faster than the joints' velocity limits ``v_max``
+    (rad/s) allow in one period ``dt`` (s), when both are given."""
 
     name = "command"
 
-    def __init__(self, robot: RobotInterface) -> None:
+    def __init__(self, robot: RobotInterface, v_max: np.ndarray | None = None,
+                 dt: float | None = None) -> None:
         self.robot = robot
+        self.v_max = None if v_max is None else np.asarray(v_max, dtype=float)
+        self.dt = dt
+        #: the safe stop's command (rad), once sent
+        self.stopped_at: np.ndarray | None = None
 
     def __call__(self, tick: Tick) -> None:
         self.robot.command(tick.q_cmd, tick.dq_cmd)
         tick.q_sent = np.asarray(tick.q_cmd, dtype=float).copy()
 
-    def stop(self, tick: Tick) -> None:
-        """The safe stop: hold the measured joints."""
-        self.robot.command(tick.q)
+    def stop(self, tick: Tick) -> np.ndarray:
+        """The safe stop: hold the measured joints (a step from the last command
+        within the velocity limits); returns what was sent."""
+        q = np.asarray(tick.q, dtype=float)
+        prev = tick.q_prev
+        if (prev is not None and self.v_max is not None and self.dt is not None
+                and np.all(np.isfinite(prev))):
+            step = self.v_max * self.dt
+            q = prev + np.clip(q - prev, -step, step)
+        self.robot.command(q)
+        self.stopped_at = q.copy()
+        return q
 
 
 class Record:

@@ -109,11 +109,29 @@ class Obstacles:
         self.shapes = [o.shape for o in obstacles]
         self._placed = [False] * len(obstacles)
         self.sizes = [list(o.size) for o in obstacles]
+        self.hidden: set[str] = set()
+
+    #: where a hidden obstacle is parked (m, world): far below any floor, beyond every
+    #: sensor's range and every distance query's reach
+    PARKED = np.array([0.0, 0.0, -50.0])
+
+    def set_hidden(self, name: str, hidden: bool) -> None:
+        """Take obstacle ``name`` out of the scene (parked at :attr:`PARKED`) or
+        put it back on its path (an injected fault, :mod:`wbc.world.faults`); it
+        moves at the next :meth:`update`."""
+        i = self.names.index(name)
+        if hidden:
+            self.hidden.add(name)
+        else:
+            self.hidden.discard(name)
+        self._placed[i] = False
 
     def update(self, t: float) -> None:
         for i, (path, k) in enumerate(zip(self.paths, self.mocap, strict=True)):
             if path.moving(t) or not self._placed[i]:
                 p, q = path.at(t)
+                if self.names[i] in self.hidden:
+                    p = self.PARKED + np.array([0.0, 0.0, -2.0 * i])
                 self.d.mocap_pos[k] = p
                 self.d.mocap_quat[k] = q
                 self._placed[i] = not path.moving(t)

@@ -118,6 +118,9 @@ class Partner:
         self.delta = np.zeros(3)         #: m, yield across the squeeze axis (P frame)
         self._box0: np.ndarray | None = None
         self.t_drop: float | None = None
+        #: an injected fault (wbc.world.faults): when the person lets go (s), and over how long
+        self.t_let_go: float | None = None
+        self.let_go_time = 0.2
         self.K = np.array([person.stiffness_u, person.stiffness_y, person.stiffness_z])
         self._RT = np.ascontiguousarray(frame.R.T)
         self.intended_force = 0.0        #: N, the force the person means to squeeze with now
@@ -150,6 +153,13 @@ class Partner:
         """The box fell: the person lets go (after their reaction delay)."""
         if self.t_drop is None:
             self.t_drop = t
+
+    def let_go(self, t: float, over: float = 0.2) -> None:
+        """The person lets go of the box at ``t`` (s), over ``over`` s (an
+        injected fault, :mod:`wbc.world.faults`): squeeze and lift to zero,
+        hands back 5 cm, for good."""
+        if self.t_let_go is None:
+            self.t_let_go, self.let_go_time = float(t), float(over)
 
     SLIP_SPEED = 0.01         #: m/s of the box on the palms felt as a slip
     SLIP_REFRACTORY = 0.3     #: s between two slip responses
@@ -196,6 +206,7 @@ class Partner:
         self._palm_on_box = (Rb.T @ (ph[:, None] + Rh @ palms.T - pb[:, None])).T
         self.slip_speed = speed
         if (prev is not None and self.intended_force > 0 and self.t_drop is None
+                and self.t_let_go is None
                 and press >= self.PRESS_FORCE and speed > self.SLIP_SPEED
                 and len(self._slip_times) < self.MAX_SLIP_RESPONSES
                 and (not self._slip_times or t - self._slip_times[-1] > self.SLIP_REFRACTORY)):
@@ -254,8 +265,12 @@ class Partner:
             world = world + self._drift.step()
         self.plan = world                 #: m, the displacement the person means to move by
         lift = p.load_share * self.box_mass * self.g * min_jerk((t - t0) / 0.3)
+        let_go = 0.0
         if self.t_drop is not None:
             let_go = min_jerk((t - self.t_drop - p.reaction_delay) / 0.3)
+        if self.t_let_go is not None:
+            let_go = max(let_go, min_jerk((t - self.t_let_go) / self.let_go_time))
+        if let_go > 0.0:
             F *= 1.0 - let_go
             lift *= 1.0 - let_go
             standoff += 0.05 * let_go
@@ -266,7 +281,7 @@ class Partner:
         a = p.follow_gain
         if a > 0.0:
             eq[0] += a * (float(self._RT[0] @ (self._box_hist[0] - self._box0)) - eq[0])
-        if ramp > 0 and self.t_drop is None:
+        if ramp > 0 and self.t_drop is None and self.t_let_go is None:
             # yield to the load felt reaction_delay ago (across the squeeze axis)
             f = self._force_hist[0]
             err_y = f[1]

@@ -155,6 +155,8 @@ class JointServo:
         self.t_last_command: float | None = None
         self.timed_out = False
         self._settled = True           # the set-point has reached the command
+        #: injected faults by joint index: ("stuck", q held) or ("lag", time constant s)
+        self.faults: dict[int, tuple[str, float]] = {}
         self.write()
 
     # ------------------------------------------------------------------ state
@@ -225,6 +227,24 @@ class JointServo:
         if changed:
             self.tick(t)
 
+    def set_fault(self, joint: int, fault: tuple[str, float] | None) -> None:
+        """Inject a fault on joint index ``joint`` (:mod:`wbc.world.faults`):
+        ``("stuck", _)`` holds its set-point where it is now, ``("lag", tau)``
+        makes it follow the command through a first-order lag of ``tau`` s
+        (both without velocity feed-forward); None clears it (the set-point
+        then moves to the command at the set-point speed limit)."""
+        if fault is None:
+            self.faults.pop(joint, None)
+        elif fault[0] == "stuck":
+            self.faults[joint] = ("stuck", float(self.q_sp[joint]))
+        elif fault[0] == "lag":
+            if not fault[1] > 0:
+                raise ValueError(f"a servo lag needs a time constant > 0 s, got {fault[1]}")
+            self.faults[joint] = ("lag", float(fault[1]))
+        else:
+            raise ValueError(f"unknown servo fault {fault[0]!r} (stuck, lag)")
+        self._settled = False
+
     def tick(self, t: float) -> bool:
         """Move the set-point, check the command timeout, write the actuators.
         Returns True when the timeout has just tripped."""
@@ -237,8 +257,9 @@ class JointServo:
             self._settled = False
         dt = max(t - self._t_sp, 0.0)
         self._t_sp = t
-        if self._settled and not tripped:
+        if self._settled and not tripped and not self.faults:
             return False
+        sp0 = self.q_sp.copy()
         gap = self.q_cmd - self.q_sp
         lim = self.v_sp * dt
         if np.all(np.abs(gap) <= lim):
@@ -246,9 +267,19 @@ class JointServo:
             self._settled = True
         else:
             self.q_sp = self.q_sp + np.clip(gap, -lim, lim)
+        for j, (kind, x) in self.faults.items():       # injected faults
+            if kind == "stuck":
+                self.q_sp[j] = x
+            else:
+                self.q_sp[j] = sp0[j] + (self.q_cmd[j] - sp0[j]) * (1.0 - math.exp(-dt / x))
+            self._settled = False
         self.write()
         return tripped
 
     def write(self) -> None:
         self.d.ctrl[self.act_p] = self.q_sp
-        self.d.ctrl[self.act_v] = self.dq_ff
+        ff = self.dq_ff
+        if self.faults:
+            ff = ff.copy()
+            ff[list(self.faults)] = 0.0
+        self.d.ctrl[self.act_v] = ff

@@ -52,6 +52,7 @@ from wbc.robot.model import RobotModel, load_robot
 from wbc.world.box import BOX_BODY, BoxMonitor, ContactScan, slip_threshold
 from wbc.world.camera import DepthCamera
 from wbc.world.events import EventLog
+from wbc.world.faults import FaultInjector
 from wbc.world.hands import HANDS_BODY, palm_spread
 from wbc.world.obstacles import DistanceOracle, Obstacles
 from wbc.world.partner import Partner
@@ -131,6 +132,10 @@ class World:
             if cam_on else None
         self.events = EventLog()
         self.monitor = BoxMonitor(m, sc.box, self.events, sc.floor_z)
+        #: the scenario's injected faults (wbc.world.faults)
+        self.faults = FaultInjector(sc.faults, self.events, self.servo, self.partner,
+                                    self.obstacles, sc.source)
+        self.obstacles.update(0.0)
         self.box_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BOX_BODY)
         self.pad_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, PAD_BODY)
         self.hands_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, HANDS_BODY)
@@ -196,7 +201,8 @@ class World:
                 self._next_ft = _steps_for(self._ft_n, self.scenario.ft_sensor.rate, self.dt)
             if self.camera is not None and k >= self._next_cam:
                 self.obstacles.update(k * self.dt)
-                self.camera.expose(k * self.dt, d)
+                if not self.faults.camera_dropped(k * self.dt):
+                    self.camera.expose(k * self.dt, d)
                 self._cam_n += 1
                 self._next_cam = _steps_for(self._cam_n, self.scenario.camera.rate, self.dt)
             if k >= k_end:
@@ -237,6 +243,7 @@ class World:
         d = self.data
         t = k * self.dt
         t_data = max(k - 1, 0) * self.dt        # contacts and poses are from the last step
+        self.faults.actor(t)
         if self.servo.tick(t):
             self.events.add(t, "command_timeout", silence=t - (self.servo.t_last_command or 0))
         self.obstacles.update(t)
@@ -265,7 +272,13 @@ class World:
     def _sample_ft(self, k: int) -> None:
         self.forward()
         t = k * self.dt
-        self.ft.sample(t)
+        previous = self.ft.latest
+        sample = self.ft.sample(t)
+        sent = self.faults.wrench(t, sample, previous)
+        if sent is not sample:                 # an injected fault (wbc.world.faults)
+            self.ft.latest = sent
+            if sent is previous and previous is not None:
+                self.ft.seq = previous.seq     # re-sent: no new sequence number
         if self.record:
             self._record(t)
 
