@@ -14,7 +14,7 @@ from wbc.errors import ConfigError
 def test_the_defaults_are_the_carrys():
     cfg = CarryConfig()
     assert (cfg.sag_gain, cfg.avoid_sag_gain) == (SAG_GAIN, AVOID_SAG_GAIN) == (10.0, 10.0)
-    assert (cfg.rate, cfg.start_time, cfg.integrate, cfg.resync) == (100.0, 1.0, "command", 0.1)
+    assert (cfg.rate, cfg.start_time, cfg.integrate, cfg.resync) == (100.0, 1.0, "command", 0.15)
     assert (cfg.grasp_ramp, cfg.grasp_gain, cfg.grasp_release) == (0.5, 0.5, 0.5)
     assert (cfg.posture_reference, cfg.posture_release) == ("track", 0.5)
     assert (cfg.pose_task, cfg.posture_task) == ("pose", "posture")

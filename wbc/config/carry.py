@@ -77,8 +77,9 @@ class MonitorConfig(Strict):
     #: s, once clear the pace returns to 1 over this (no faster)
     clearance_recover: PositiveFloat = 0.5
     #: rad, a servo fault: a joint more than this from the command integrated from
-    #: the controller's own increments ...
-    servo_error: PositiveFloat = 0.08
+    #: the controller's own increments (the carries: at most 0.068 rad, e0 sagging
+    #: under generalize's 2 kg box) holds the arm ...
+    servo_error: PositiveFloat = 0.12
     #: s, ... for this long: the arm stops, naming the joint
     servo_time: PositiveFloat = 0.2
 
@@ -97,8 +98,12 @@ class CarryConfig(Strict):
     #: the measured joints (the literal A30)
     integrate: Literal["command", "measured"] = "command"
     #: rad, the integrated command is pulled back to the measured joints when they
-    #: differ by more than this (the arm blocked or pushed): no wind-up
-    resync: PositiveFloat = 0.1
+    #: differ by more than this (the arm blocked or pushed): no wind-up.  Above the
+    #: servo monitor's ``monitors.servo_error`` (0.12 rad), which holds the arm first
+    #: (a re-synchronisation steps the command by this much in one tick); 0.1 rad
+    #: before the monitors (the carries never come within 0.06 rad of either:
+    #: docs/transport.md, "Faults inside the loop")
+    resync: PositiveFloat = 0.15
     #: 1/s, the integral gain on the EE position error (``integrate="command"``)
     sag_gain: NonNegative = SAG_GAIN
     #: 1/s, added to ``sag_gain`` times 1 - β (β of the last tick)

@@ -157,8 +157,8 @@ def fault_figure(run, bare, path: str | Path, title: str = "") -> Path:
             [f"j{i}" for i in range(gap.shape[1])]
         for j in range(gap.shape[1]):
             axs[0].plot(t, 1e3 * gap[:, j], lw=1.0, label=names[j])
-        axs[0].axhline(80, c="tab:red", ls="--", lw=0.8)
-        axs[0].axhline(-80, c="tab:red", ls="--", lw=0.8, label="±80 mrad: hold")
+        axs[0].axhline(120, c="tab:red", ls="--", lw=0.8)
+        axs[0].axhline(-120, c="tab:red", ls="--", lw=0.8, label="±120 mrad: hold")
         axs[0].set_ylabel("measured - command (mrad)")
         axs[0].legend(fontsize=7, ncol=4, loc="lower left")
         j = int(np.argmax(np.abs(gap).max(axis=0)))

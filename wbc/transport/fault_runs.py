@@ -38,7 +38,7 @@ FAULTS: dict[str, tuple[str, float]] = {
     "partner_release": ("The partner lets go mid-carry", 3.0),
     "obstacle_appear": ("An obstacle appears inside L_min of the elbow", 3.2),
     "servo_stuck": ("Servo stuck: right_e1 from 1.5 s", 3.0),
-    "servo_lag": ("Servo lag: right_s0 behind a 2 s first-order lag from 1.2 s", 3.4),
+    "servo_lag": ("Servo lag: right_s0 behind a 2 s first-order lag from 1.2 s", 4.2),
 }
 
 #: where the appearing obstacle is put: this far (m) from the elbow capsule's

@@ -61,7 +61,7 @@ class ServoMonitor:
     name = "servo"
 
     def __init__(self, joint_names: tuple[str, ...] | list[str], dt: float,
-                 error: float = 0.08, time: float = 0.2) -> None:
+                 error: float = 0.12, time: float = 0.2) -> None:
         self.joint_names = tuple(joint_names)
         self.dt = float(dt)
         self.error = float(error)
