@@ -59,6 +59,16 @@ it ends, its goal.  A tick that the stack cannot solve holds position (the
 stack's safe command); a force sensor that stops sending makes the loop hold
 the arm still and, past the admittance controller's ``stop_after``, end the run
 (``ControlLog.stopped``).  Every signal is logged (:class:`ControlLog`).
+
+Faults.  Unless ``monitors.enabled`` is false (:class:`wbc.config.carry.MonitorConfig`),
+the fault monitors of :mod:`wbc.transport.monitors` are stages of the pipeline
+too (``servo``, ``clearance``, ``load``, ``guard``) and the ``force`` stage
+gates the F/T samples (:mod:`wbc.control.wrench_gate`): a servo that does not
+follow, an obstacle inside ``L_min``, the partner letting go, a NaN or spiking
+F/T sample, a non-finite command are each detected from the sensors, answered
+(hold, slow, stop) and said in the log (docs/transport.md, "Faults inside the
+loop").  The safe stop commands the measured joints, reached from the last
+command within the velocity limits.
 """
 
 from __future__ import annotations
