@@ -424,8 +424,9 @@ def _cmd_faults(args: argparse.Namespace) -> int:
         ok = c["finite"] and c["within_position"] and c["within_velocity"]
         bad += [] if ok else [name]
         first = next((m for m in r["messages"]), "no message")
-        print(f"  {name:16s} {'stop at %.2f s' % r['ended_s'] if r['stopped'] else 'no stop':16s}"
-              f" commands {'ok' if ok else 'OUT OF LIMITS'}; first message: {first}")
+        end = f"stop at {r['ended_s']:.2f} s" if r["stopped"] else "no stop"
+        print(f"  {name:16s} {end:16s} commands {'ok' if ok else 'OUT OF LIMITS'}; "
+              f"first message: {first}")
     print(f"  summary: {Path(args.out) / 'faults.json'}")
     for f in res["figures"]:
         print(f"  figure:  {f}")

@@ -103,16 +103,18 @@ def command_check(sent, q_min: np.ndarray, q_max: np.ndarray, v_max: np.ndarray)
             "stop_step_ratio": float(step[-1].max()) if len(step) else 0.0}
 
 
-def fault_scenario(name: str, camera: bool = False):
-    """The default scenario with fault ``name`` injected (partner 1, no
-    obstacle but the appearing one, the camera only for ``camera_dropout``)."""
+def fault_scenario(name: str):
+    """The default scenario with fault ``name`` injected (partner 1; no
+    obstacle but the appearing one, or for ``camera_dropout`` the forearm at
+    rest where it waits; the camera, at 160 x 120, only for ``camera_dropout``)."""
     from wbc.config.scenario import scenario_from_dict
     from wbc.world.scenario import default_scenario_path, load_scenario
 
     sc = load_scenario(default_scenario_path())
     data = sc.model_dump(mode="json", exclude={"source"})
+    forearm = data["obstacles"]
     data["obstacles"] = []
-    data["camera"]["enabled"] = name == "camera_dropout" or camera
+    data["camera"]["enabled"] = name == "camera_dropout"
     faults: list[dict[str, Any]] = {
         "ft_stale": [{"kind": "ft_stale", "start": 1.5, "duration": 0.3},
                      {"kind": "ft_stale", "start": 2.6}],
@@ -131,9 +133,7 @@ def fault_scenario(name: str, camera: bool = False):
     data["faults"] = faults
     if name == "camera_dropout":
         # the resting forearm, 0.5 m from the arm: perception has something to see
-        data["obstacles"] = [o for o in sc.model_dump(mode="json")["obstacles"]]
-        for o in data["obstacles"]:
-            o["path"] = [o["path"][0]]
+        data["obstacles"] = [dict(o, path=o["path"][:1]) for o in forearm]
         data["camera"].update(width=160, height=120)
     if name == "obstacle_appear":
         pos = _beside_elbow(sc)

@@ -11,30 +11,24 @@ the log's messages (``tick.say``) and, when it ends the run, in
 ``ControlLog.stopped``.  The F/T sample gate (stale, NaN, spike) is
 :mod:`wbc.control.wrench_gate`, in the ``force`` stage.
 
-=============== ============== ===================================== ==============================
-stage           after          detects                               answers
-=============== ============== ===================================== ==============================
-``servo``       ``sense``      a joint more than ``servo_error`` rad hold the arm (θ_c, zero
-                               from the command integrated from the  velocity) at once; resume when
-                               controller's own increments (stuck or it is back within half of it;
-                               lagging)                              stop, naming the joint, if not
-                                                                     within ``servo_time`` s
-``clearance``   ``obstacles``  an obstacle closer than the           slow the phase (``pace``) from 1
-                               repulsion's ``L_min``                 at ``L_min`` to 0 (hold the
-                                                                     phase) at ``clearance_hold``
-                                                                     ``L_min``; the stack keeps
-                                                                     running: the repulsion at its
-                                                                     maximum (A.3) pushes the arm
-                                                                     away; back to 1 over
-                                                                     ``clearance_recover`` s
-``load``        ``force``      after the cue, the filtered squeeze   stop (hold still): the partner
-                               below ``load_fraction`` of the        let go, or the box slipped out
-                               expected one (at least
-                               ``load_min_force`` N) for
-                               ``load_time`` s, the sensor fresh
-``guard``       ``stack``      a non-finite command; one outside the stop (non-finite), or clip to the
-                               joint position or velocity limits     limits and say so
-=============== ============== ===================================== ==============================
+The stages (name, where, what it detects, how it answers):
+
+- ``servo`` (after ``sense``): a joint more than ``servo_error`` rad from the
+  command integrated from the controller's own increments (stuck or
+  lagging): hold the arm (θ_c, zero velocity) at once; resume when the joint
+  is back within half of it; stop, naming the joint, if not within
+  ``servo_time`` s;
+- ``clearance`` (after ``obstacles``): an obstacle closer than the
+  repulsion's ``L_min``: the phase slows (``pace`` from 1 at ``L_min`` to 0,
+  the phase held, at ``clearance_hold`` x ``L_min``); the stack keeps
+  running, so the repulsion, at its maximum (A.3), pushes the arm away; the
+  pace returns to 1 over ``clearance_recover`` s once clear;
+- ``load`` (after ``force``): after the cue, the sensor fresh, the filtered
+  squeeze below ``load_fraction`` of the expected one (at least
+  ``load_min_force`` N) for ``load_time`` s: stop, holding still (the partner
+  let go, or the box slipped out);
+- ``guard`` (after ``stack``): a non-finite command: stop (not sent); one
+  outside the joint position or velocity limits: clipped to them, and said.
 """
 
 from __future__ import annotations
@@ -166,6 +160,7 @@ class LoadMonitor:
         self.time = float(time)
         self.min_force = float(min_force)
         self._since: float | None = None
+        self._said = -math.inf          # when the low squeeze was last said (s)
 
     def __call__(self, tick: Tick) -> None:
         f, f_d = tick.f_meas, tick.f_d
@@ -177,7 +172,10 @@ class LoadMonitor:
             return
         if self._since is None:
             self._since = tick.t
-            tick.say(f"squeeze {f:.1f} N below {self.fraction:g} x the expected {f_d:.1f} N")
+            if tick.t - self._said >= 1.0:          # (at most once a second)
+                self._said = tick.t
+                tick.say(f"squeeze {f:.1f} N below {self.fraction:g} x the expected "
+                         f"{f_d:.1f} N")
         if tick.t - self._since >= self.time - 1e-9:
             tick.stop = (f"load lost: the squeeze stayed below {self.fraction:g} x the "
                          f"expected force for {self.time:g} s ({f:.1f} N of {f_d:.1f} N at "
