@@ -55,3 +55,18 @@ def test_a_mapping_gives_the_same_errors_without_a_file():
         load_carry_config({"resync": 0.0})
     with pytest.raises(ConfigError, match="in.yaml, field 'start_time'"):
         load_carry_config({"start_time": -1.0}, file="in.yaml")
+
+
+def test_the_fault_monitors_settings_are_checked():
+    cfg = load_carry_config({"monitors": {"spike_jump": 20.0}})
+    assert cfg.monitors.enabled and cfg.monitors.spike_jump == 20.0
+    assert cfg.monitors.servo_error == 0.12 < cfg.resync
+    with pytest.raises(ConfigError) as exc:      # the loop would re-synchronise first
+        load_carry_config({"resync": 0.1})
+    assert exc.value.field == "monitors.servo_error" and exc.value.value == 0.12
+    assert load_carry_config({"resync": 0.1, "monitors": {"enabled": False}}).resync == 0.1
+    for field, value in (("load_fraction", 1.0), ("spike_confirm", 1), ("servo_time", 0.0),
+                         ("clearance_hold", float("nan"))):
+        with pytest.raises(ConfigError) as exc:
+            load_carry_config({"monitors": {field: value}})
+        assert exc.value.field == f"monitors.{field}"
