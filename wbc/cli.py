@@ -353,13 +353,17 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
 @command("experiment", "run one of the paper's experiments in the simulated world",
          "wbc experiment force-control --out out/fc\n"
          "wbc experiment obstacle --out out/obstacle --seed 2 --view\n"
-         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html",
+         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html\n"
+         "wbc experiment faults --out out/faults",
          "Run one of the paper's experiments in the simulated world: position-only (Fig. "
          "C1a), force-control (C1b), interference (C1c: the partner presses harder, then eases "
          "off), generalize (C3, C4a: new start, goal and a heavier box), obstacle (C4b, A1: a "
          "forearm comes at the elbow). Teaches four demonstrations, learns the Carry stage, "
          "then carries the box with each partner; writes DIR/metrics.json and figures. "
-         "Summarise several with `wbc report`.")
+         "Summarise several with `wbc report`. `faults` runs each fault inside the loop "
+         "(F/T stale, spiking or NaN, camera dropout, the partner letting go, an obstacle "
+         "inside L_min, a servo stuck or lagging) in a short carry: DIR/faults.json and a "
+         "figure each; exit 1 if a command was non-finite or out of limits.")
 @arguments(_experiment_args)
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from wbc.transport.experiments import run_experiment
