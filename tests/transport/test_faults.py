@@ -373,3 +373,24 @@ def test_the_cli_refuses_options_the_fault_runs_do_not_take(tmp_path):
     from wbc.cli import main
 
     assert main(["experiment", "faults", "--out", str(tmp_path / "f"), "--seed", "3"]) == 2
+
+
+def test_the_safe_stop_steps_within_the_velocity_limits():
+    from wbc.transport.stages import Send
+
+    class Robot:
+        def __init__(self):
+            self.sent = []
+
+        def command(self, q, dq=None):
+            self.sent.append(np.array(q))
+
+    robot = Robot()
+    send = Send(robot, v_max=np.array([1.0, 2.0]), dt=0.01)
+    prev = np.array([0.5, 0.5])
+    out = send.stop(_tick(q=np.array([0.7, 0.49]), q_prev=prev))
+    np.testing.assert_allclose(out, [0.51, 0.49])          # 0.01 rad a tick at most on a
+    out = send.stop(_tick(q=np.array([np.nan, 0.49]), q_prev=prev))
+    np.testing.assert_array_equal(out, prev)               # broken encoders: the last command
+    np.testing.assert_array_equal(Send(robot).stop(_tick(q=np.array([0.7, 0.49]), q_prev=prev)),
+                                  [0.7, 0.49])             # no limits given: the measured joints

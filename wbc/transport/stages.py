@@ -339,7 +339,9 @@ class Send:
         within the velocity limits); returns what was sent."""
         q = np.asarray(tick.q, dtype=float)
         prev = tick.q_prev
-        if (prev is not None and self.v_max is not None and self.dt is not None
+        if prev is not None and not np.all(np.isfinite(q)):
+            q = np.asarray(prev, dtype=float)        # broken encoders: hold the last command
+        elif (prev is not None and self.v_max is not None and self.dt is not None
                 and np.all(np.isfinite(prev))):
             step = self.v_max * self.dt
             q = prev + np.clip(q - prev, -step, step)
