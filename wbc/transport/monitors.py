@@ -132,7 +132,9 @@ class ClearanceMonitor:
         was = self.scale
         self.scale = target if target < self.scale else \
             min(target, self.scale + self.dt / self.recover)
-        inside = d < self.L_min
+        # inside below L_min, outside again past 1.05 L_min (no flicker of messages
+        # while a perceived distance hovers at L_min; the pace itself is continuous)
+        inside = d < self.L_min if not self._inside else d <= 1.05 * self.L_min
         if inside and not self._inside:
             tick.say(f"obstacle {1e3 * d:.0f} mm from {pair.link}, inside L_min = "
                      f"{1e3 * self.L_min:.0f} mm: carry slowed to pace {self.scale:.2f} "
