@@ -350,8 +350,9 @@ def _partner_list(spec: str) -> list[int]:
 def _experiment_args(p: argparse.ArgumentParser) -> None:
     from wbc.transport.experiments import EXPERIMENTS
 
-    p.add_argument("name", choices=EXPERIMENTS, help="which experiment: "
-                   + ", ".join(EXPERIMENTS))
+    p.add_argument("name", choices=(*EXPERIMENTS, "faults"), help="which experiment: "
+                   + ", ".join(EXPERIMENTS) + "; or faults: each fault inside the loop, one "
+                   "short carry and a figure each (issue 16)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (metrics.json, figures, the learned model)")
     who = p.add_mutually_exclusive_group()
@@ -375,16 +376,23 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
 @command("experiment", "run one of the paper's experiments in the simulated world",
          "wbc experiment force-control --out out/fc\n"
          "wbc experiment obstacle --out out/obstacle --seed 2 --view\n"
-         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html",
+         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html\n"
+         "wbc experiment faults --out out/faults",
          "Run one of the paper's experiments in the simulated world: position-only (Fig. "
          "C1a), force-control (C1b), interference (C1c: the partner presses harder, then eases "
          "off), generalize (C3, C4a: new start, goal and a heavier box), obstacle (C4b, A1: a "
          "forearm comes at the elbow). Teaches four demonstrations, learns the Carry stage, "
          "then carries the box with each partner; writes DIR/metrics.json and figures. "
-         "Summarise several with `wbc report`.")
+         "Summarise several with `wbc report`. `faults` runs each fault inside the loop "
+         "(F/T stale, spiking or NaN, camera dropout, the partner letting go, an obstacle "
+         "inside L_min, a servo stuck or lagging) in a short carry: DIR/faults.json and a "
+         "figure each; exit 1 if a command was non-finite or out of limits.")
 @arguments(_experiment_args)
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from wbc.transport.experiments import run_experiment
+
+    if args.name == "faults":
+        return _cmd_faults(args)
 
     def say(msg: str) -> None:
         if _stderr_is_tty():
@@ -418,6 +426,41 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if failed:
         print(f"wbc experiment: target failed: the box was {' and '.join(failed)} "
               "(see metrics.json, per partner)", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _cmd_faults(args: argparse.Namespace) -> int:
+    """``wbc experiment faults --out DIR``: wbc.transport.fault_runs."""
+    from wbc.outdir import open_results
+    from wbc.transport.fault_runs import run_faults
+
+    given = [f"--{k}" for k in ("seed", "partners", "scenario") if getattr(args, k) is not None]
+    given += ["--perception"] if args.perception else []
+    given += ["--view"] if getattr(args, "view", None) is not None else []
+    given += ["--record"] if getattr(args, "record", None) else []
+    if given:
+        raise WbcError(f"{', '.join(given)}: not for the fault runs (each is a short carry "
+                       "in the default scenario with partner 1)")
+    with open_results(args.out, _command_line(args), force=args.force,
+                      label="wbc experiment"):
+        res = run_faults(args.out, progress=lambda m: print(f"  {m} ...", file=sys.stderr))
+    bad = []
+    print("faults: each a short carry with the fault injected (default scenario, partner 1)")
+    for name, r in res["faults"].items():
+        c = r["commands"]
+        ok = c["finite"] and c["within_position"] and c["within_velocity"]
+        bad += [] if ok else [name]
+        first = next((m for m in r["messages"]), "no message")
+        end = f"stop at {r['ended_s']:.2f} s" if r["stopped"] else "no stop"
+        print(f"  {name:16s} {end:16s} commands {'ok' if ok else 'OUT OF LIMITS'}; "
+              f"first message: {first}")
+    print(f"  summary: {Path(args.out) / 'faults.json'}")
+    for f in res["figures"]:
+        print(f"  figure:  {f}")
+    if bad:
+        print(f"wbc experiment faults: target failed: a non-finite or out-of-limit command in "
+              f"{', '.join(bad)}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 

@@ -173,5 +173,5 @@ def test_the_supervisor_is_a_named_stage_and_off_by_default(carry_setup):
     assert off.supervisor is None and "separation" not in off.pipeline.names
     on = CarryController(world.robot, stack, stage, {"separation": {"enabled": True}})
     names = on.pipeline.names
-    assert names.index("separation") == names.index("obstacles") + 1
+    assert names.index("obstacles") < names.index("separation") < names.index("targets")
     assert on.supervisor.stop_distance == pytest.approx(stack.repulsion.L_min / 2)

@@ -18,9 +18,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, model_validator
 
-from wbc.config.base import Strict
+from wbc.config.base import FieldError, Strict
 from wbc.config.loader import load_model
 from wbc.config.separation import SeparationConfig
 
@@ -47,6 +47,44 @@ NonNegative = Annotated[float, Field(ge=0.0)]
 PostureReferenceName = Literal["track", "hold", "grasp", "model"]
 
 
+Fraction = Annotated[float, Field(gt=0.0, lt=1.0)]
+
+
+class MonitorConfig(Strict):
+    """The loop's fault monitors (:mod:`wbc.transport.monitors`,
+    :mod:`wbc.control.wrench_gate`; docs/transport.md, "Faults inside the
+    loop"): what each one detects from the sensors alone, in SI units."""
+
+    model_config = ConfigDict(frozen=True)
+
+    #: the monitors on (off: the loop as before them, no gate, no checks)
+    enabled: bool = True
+    #: N, the F/T gate: a sample whose force differs from the last accepted one by
+    #: more than this is rejected as a spike (treated as missing) ...
+    spike_jump: PositiveFloat = 15.0
+    #: ... unless it is the ``spike_confirm``-th in a row of rejected samples that
+    #: agree with each other (within spike_jump): then the level really changed
+    spike_confirm: Annotated[int, Field(ge=2, le=50)] = 4
+    #: the load is lost (the partner let go, the box slipped out) when, after the
+    #: cue, the filtered squeeze stays below this fraction of the expected one ...
+    load_fraction: Fraction = 0.3
+    #: s, ... for this long ...
+    load_time: PositiveFloat = 0.15
+    #: N, ... while the expected squeeze is at least this
+    load_min_force: PositiveFloat = 2.0
+    #: inside the repulsion's L_min the pace falls linearly from 1 at L_min to 0
+    #: at this fraction of L_min (the carry holds its phase; the repulsion works on)
+    clearance_hold: Fraction = 0.5
+    #: s, once clear the pace returns to 1 over this (no faster)
+    clearance_recover: PositiveFloat = 0.5
+    #: rad, a servo fault: a joint more than this from the command integrated from
+    #: the controller's own increments (the carries: at most 0.068 rad, e0 sagging
+    #: under generalize's 2 kg box) holds the arm ...
+    servo_error: PositiveFloat = 0.12
+    #: s, ... for this long: the arm stops, naming the joint
+    servo_time: PositiveFloat = 0.2
+
+
 class CarryConfig(Strict):
     """The carry loop's settings; immutable once made (see the module docstring)."""
 
@@ -61,8 +99,12 @@ class CarryConfig(Strict):
     #: the measured joints (the literal A30)
     integrate: Literal["command", "measured"] = "command"
     #: rad, the integrated command is pulled back to the measured joints when they
-    #: differ by more than this (the arm blocked or pushed): no wind-up
-    resync: PositiveFloat = 0.1
+    #: differ by more than this (the arm blocked or pushed): no wind-up.  Above the
+    #: servo monitor's ``monitors.servo_error`` (0.12 rad), which holds the arm first
+    #: (a re-synchronisation steps the command by this much in one tick); 0.1 rad
+    #: before the monitors (the carries never come within 0.06 rad of either:
+    #: docs/transport.md, "Faults inside the loop")
+    resync: PositiveFloat = 0.15
     #: 1/s, the integral gain on the EE position error (``integrate="command"``)
     sag_gain: NonNegative = SAG_GAIN
     #: 1/s, added to ``sag_gain`` times 1 - β (β of the last tick)
@@ -90,6 +132,17 @@ class CarryConfig(Strict):
     #: the separation supervisor (ISO/TS 15066 speed and separation monitoring,
     #: :mod:`wbc.transport.supervisor`): a stage ``separation`` after ``obstacles``
     separation: SeparationConfig = Field(default_factory=SeparationConfig)
+    #: the fault monitors' thresholds (:class:`MonitorConfig`)
+    monitors: MonitorConfig = Field(default_factory=MonitorConfig)
+
+    @model_validator(mode="after")
+    def _servo_below_resync(self) -> CarryConfig:
+        if self.monitors.enabled and not self.monitors.servo_error < self.resync:
+            raise FieldError(f"the servo monitor's threshold must be below resync "
+                             f"({self.resync:g} rad): the loop re-synchronises its command "
+                             "first otherwise", ("monitors", "servo_error"),
+                             self.monitors.servo_error)
+        return self
 
 
 def load_carry_config(data: CarryConfig | Mapping[str, Any] | str | Path | None = None,
