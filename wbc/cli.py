@@ -193,26 +193,26 @@ def _end_live(live, rec, args: argparse.Namespace, interrupted: bool) -> None:
 
 
 # ------------------------------------------------------------- argument types
-def _seconds(text: str) -> float:
-    """A duration argument: a finite number of seconds > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
-    return v
+def _positive(unit: str) -> Callable[[str], float]:
+    """An argument that is a finite number of ``unit`` (seconds, minutes) > 0."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {unit}, got {text!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"must be a finite number of {unit} > 0, "
+                                             f"got {text!r}")
+        return v
+
+    parse.__name__ = unit     # argparse names the type in its "invalid ... value" errors
+    return parse
 
 
-def _positive_minutes(text: str) -> float:
-    """A ``--minutes`` argument: a finite number of minutes > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected minutes, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of minutes > 0, got {text!r}")
-    return v
+#: a duration argument (s) and the soak's --minutes
+_seconds = _positive("seconds")
+_positive_minutes = _positive("minutes")
 
 
 def _int_at_least(lo: int) -> Callable[[str], int]:
