@@ -21,7 +21,7 @@ def test_the_summary_measures_growth_after_warm_up_and_p99_per_window():
     rows = [_row(0, 0.5, 100.0, [1.0] * 99 + [50.0]),   # warm-up: not the base
             _row(1, 1.0, 200.0, [2.0] * 100),
             _row(2, 6.0, 210.0, [3.0] * 100, ["box dropped"])]
-    r = summarize(rows, window=300.0, warmup=2, minutes=6.0)
+    r = summarize(rows, window=300.0, warmup=2, minutes=10.0)
     assert r["rss_after_warmup_mib"] == 200.0 and r["rss_end_mib"] == 210.0
     assert r["rss_growth_pct"] == pytest.approx(5.0)
     assert r["rss_peak_mib"] == 210.0
@@ -34,6 +34,8 @@ def test_the_summary_measures_growth_after_warm_up_and_p99_per_window():
     assert r["cpu_p99_us"] == pytest.approx(np.percentile(np.r_[first, [3.0] * 100] / 2, 99))
     assert r["failed_carries"] == 1 and "box dropped" in r["failures"][0]
     assert "_ns" not in r["carries_table"][0]
+    # a soak of 6 min: its second window (5-10 min) is cut short, left out of the drift
+    assert summarize(rows, window=300.0, warmup=2, minutes=6.0)["p99_drift_pct"] == 0.0
 
 
 def test_a_quick_soak_runs_a_carry_and_reports_every_tick(capsys):

@@ -20,8 +20,9 @@ makes them).  It prints, per window of ``window`` s of wall-clock time:
   measured joint past its limit.
 
 At the end: the RSS growth after the warm-up (the last carry's RSS against
-the RSS after the first ``warmup`` carries, in %), the drift of the windows'
-p99 (last window against the first, in %) and the failures' total.  Targets
+the RSS after the first ``warmup`` carries, 20 by default, in %), the drift of
+the windows' p99 (the last whole window against the first, in %) and the
+failures' total.  Targets
 (issue 16): RSS growth <= 5 %, a stable p99, no failure.  Like every bench
 section it asserts nothing (timings on a shared machine vary); it returns the
 figures.  ``--json`` prints them, per carry too.
@@ -116,7 +117,7 @@ def _pct(a: np.ndarray, q: float) -> float:
     return float(np.percentile(a, q)) if len(a) else float("nan")
 
 
-def soak(minutes: float, *, window: float = 300.0, warmup: int = 2,
+def soak(minutes: float, *, window: float = 300.0, warmup: int = 20,
          experiments: Sequence[str] = EXPERIMENTS, partners: Sequence[int] = PARTNERS,
          duration: float | None = None, scenario: str | Path | None = None,
          say: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -184,8 +185,10 @@ def summarize(rows: list[dict[str, Any]], window: float, warmup: int,
     all_cpu = np.concatenate([r["_cpu"] for r in rows]) if rows else np.zeros(0)
     base = rows[min(warmup, len(rows)) - 1]["rss_mib"] if rows else float("nan")
     last = rows[-1]["rss_mib"] if rows else float("nan")
-    p99 = [w["tick_p99_us"] for w in wins]
-    c99 = [w["cpu_p99_us"] for w in wins]
+    # the drift compares whole windows: a last one cut short by the end is left out
+    full = [w for w in wins if w["from_min"] + window / 60.0 <= minutes + 1e-9] or wins
+    p99 = [w["tick_p99_us"] for w in full]
+    c99 = [w["cpu_p99_us"] for w in full]
     out = {
         "minutes": minutes, "carries": len(rows), "ticks": int(len(all_ns)),
         "rss_after_warmup_mib": base, "rss_end_mib": last,

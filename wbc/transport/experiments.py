@@ -361,8 +361,11 @@ def partner_run(name: str, sc, stage, seed: int, perception: bool = False,
     """Experiment ``name``'s carry with partner ``seed`` in scenario ``sc`` with
     the learned ``stage``: the run and its metrics (:func:`metrics`);
     ``separation``: with the separation supervisor."""
+    from wbc.sysmem import trim_heap
+
     sc2, kw = experiment_setup(name, sc, stage, perception, hook, separation)
     run = carry(sc2, stage, seed=seed, **kw)
+    trim_heap()             # the world is gone: give its pages back (wbc/sysmem.py)
     return run, metrics(run, name == "interference")
 
 
