@@ -557,7 +557,9 @@ def build_stack(cfg: StackConfig, robot: RobotModel | None = None,
             raise err(str(exc), f"constraints[{i}]", None) from None
     try:
         solver = HierarchicalSolver(robot.nv, cfg.solver.backend, cfg.solver.regularization,
-                                    cfg.solver.min_norm, **cfg.solver.settings)
+                                    cfg.solver.min_norm,
+                                    damping_threshold=cfg.solver.damping_threshold,
+                                    damping_max=cfg.solver.damping_max, **cfg.solver.settings)
     except (ValueError, TypeError) as exc:
         raise err(str(exc), "solver.backend", cfg.solver.backend) from None
     from wbc.native import NativeUnavailable

@@ -114,6 +114,27 @@ def _away_from_limits(stack, q, pairs):
     return bool(np.all(x > cons.lb + 1e-6) and np.all(x < cons.ub - 1e-6))
 
 
+def _near_singular(stack, q, pairs):
+    """True if a level's projected rows have a singular value below the solver's
+    damping threshold σ_0 (the damped least squares, not (A28), is the answer
+    there: tests/qp/test_damping.py): the EE task's, or level 2's in its null
+    space (the repulsion's scalar row at β = 0, the posture's at β = 1)."""
+    from wbc.tasks import TickContext
+
+    robot = stack.robot
+    robot.update(q)
+    ctx = TickContext(stack.dt, list(pairs))
+    ctx.beta = stack.beta(pairs, ctx)
+    Je, _ = stack.task("pose").compute_rows(robot, ctx)
+    ctx.set_higher(Je)
+    U, s, Vt = np.linalg.svd(Je)
+    N = Vt[6:].T
+    name = "repulsion" if ctx.beta == 0.0 else "posture"
+    A, _ = stack.task(name).compute_rows(robot, ctx)
+    s2 = np.linalg.svd(A @ N, compute_uv=False)
+    return bool(s[-1] < stack.solver.damping_threshold or s2[-1] < stack.solver.damping_threshold)
+
+
 @pytest.mark.parametrize("beta_case", ["near", "far"])
 def test_paper_stack_equals_closed_form_on_baxter(avoid_stack, beta_case):
     """The key test of the QP recast: on Baxter with tasks/avoid.yaml, the strict
@@ -139,7 +160,7 @@ def test_paper_stack_equals_closed_form_on_baxter(avoid_stack, beta_case):
                 continue
         else:
             pairs = []
-        if not _away_from_limits(stack, q, pairs):
+        if not _away_from_limits(stack, q, pairs) or _near_singular(stack, q, pairs):
             continue
         assert stack.last_beta == (0.0 if beta_case == "near" else 1.0)
         np.testing.assert_allclose(stack.solve(q, pairs), stack.closed_form(q, pairs),
@@ -151,8 +172,11 @@ def test_paper_stack_equals_closed_form_on_baxter(avoid_stack, beta_case):
 @pytest.mark.parametrize("beta", [0.0, 1.0])
 @pytest.mark.parametrize("backend", available_backends())
 def test_multi_dimensional_lower_level_equals_the_closed_form(backend, beta):
-    """A 3-D top task leaves a 4-D null space: the backend solves level 2 itself."""
-    rng = np.random.default_rng(21)
+    """A 3-D top task leaves a 4-D null space: the backend solves level 2 itself.
+    (Seed 22: seed 21's J_o Z has a singular value of 0.045, inside the damped
+    region σ < σ_0, where the damped least squares is the answer:
+    tests/qp/test_damping.py.)"""
+    rng = np.random.default_rng(22)
     Je, xe = rng.normal(size=(3, 7)), rng.normal(size=3)
     Jo, xo = rng.normal(size=(3, 7)), rng.normal(size=3)
     Jr, xr = np.eye(7)[[1, 3, 5]], rng.normal(size=3)

@@ -26,8 +26,11 @@ def test_alone_it_holds_still(baxter):
 
 def test_under_a_higher_level_it_gives_the_minimum_norm_command(baxter):
     """Damping settles the 4 directions a position task leaves free at rest: the
-    command is the position rows' pseudo-inverse solution, ``J^+ b``."""
-    q = random_q(baxter, np.random.default_rng(4))
+    command is the position rows' pseudo-inverse solution, ``J^+ b``.  (Seed 3:
+    seed 4's position Jacobian has a singular value of 0.033 m/rad, inside the
+    near-singular damping's region σ < σ_0, where the answer is the damped
+    least squares: tests/qp/test_damping.py.)"""
+    q = random_q(baxter, np.random.default_rng(3))
     baxter.update(q)
     top = PositionTask(baxter, target=baxter.ee_pose().translation + [0.02, -0.01, 0.03])
     stack = Stack(baxter, [[top], [DampingTask(baxter)]])

@@ -46,7 +46,11 @@ def test_recovery_joints_return_once_the_obstacle_is_gone(avoid_stack):
         robot.update(q)
         ee_err.append(np.linalg.norm(robot.ee_pose().translation - ee0))
     assert max(dev[:300]) > 0.05          # the obstacle moved the posture
-    assert dev[-1] < 1e-3                 # and it came back
+    # and it came back: to 1.7 mrad in 6 s, still closing (it was < 1 mrad before
+    # the near-singular damping: at the reference posture the recovery rows'
+    # projection on the EE task's null space |S N| is 4e-12, so the last
+    # millirads return at the damped gain σ/λ² instead of 1/σ)
+    assert dev[-1] < 2e-3 and dev[-1] < 0.7 * dev[600]
     assert max(ee_err) < 2e-3             # the hand kept its place
 
 

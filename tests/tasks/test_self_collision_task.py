@@ -58,7 +58,9 @@ def test_pushes_the_hands_apart_on_its_own(arms):
     before = min(task.distances(arms).values())
     assert before < 0.1
     # damping below: the directions the pairs leave free stay at rest
-    run(Stack(arms, [[task], [DampingTask(arms)]]), q, 200)
+    # (400 ticks: the pairs' nearly parallel rows are near-singular, damped, and
+    # converge more slowly than the 200 ticks they took undamped)
+    run(Stack(arms, [[task], [DampingTask(arms)]]), q, 400)
     after = task.distances(arms)
     # h(L) v_max -> 0 at L_max: the distance converges to it from below
     assert 0.15 - 1e-3 <= min(after.values()) <= 0.15

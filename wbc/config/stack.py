@@ -32,6 +32,7 @@ from pydantic_core import PydanticCustomError
 
 from wbc.config.base import Strict
 from wbc.config.task import TaskConfig, unique_names
+from wbc.qp.hierarchy import DAMPING_MAX, DAMPING_THRESHOLD
 from wbc.tasks.registry import validate_task_config
 
 #: one ``levels[i].tasks[j]`` entry: validated by its registered type's schema
@@ -118,12 +119,20 @@ class SolverConfig(Strict):
     stack; else the Python engine, with a warning), ``native`` (the compiled
     tick or an error) or ``python`` (the reference).
     ``settings``: the backend's (proxsuite: ``eps_abs``, ``eps_rel``,
-    ``max_iter``; a qpsolvers solver: its keyword arguments)."""
+    ``max_iter``; a qpsolvers solver: its keyword arguments).
+    ``damping_threshold`` (``σ_0``) and ``damping_max`` (``λ_max``): the
+    damped least squares of a level's near-singular directions
+    (:mod:`wbc.qp.hierarchy`, "Near-singular directions": every singular value
+    ``σ < σ_0`` of a level's projected, weighted rows gets
+    ``λ² = λ_max² (1 - (σ/σ_0)²)`` along its own direction); row units per
+    rad/s (m/rad for position rows), finite, >= 0, 0 turns it off."""
 
     backend: str = "proxsuite"
     engine: Literal["auto", "native", "python"] = "auto"
     regularization: Annotated[float, Field(gt=0.0)] = 1e-10
     min_norm: Literal["auto", "always", "never"] = "auto"
+    damping_threshold: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = DAMPING_THRESHOLD
+    damping_max: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = DAMPING_MAX
     settings: dict[str, float | int | bool] = Field(default_factory=dict)
 
     @field_validator("settings")

@@ -188,7 +188,7 @@ class NativeEngine:
                                     f"{blend.names if blend is not None else None}")
         eng = _ext.Engine(robot.model, robot.data, stack.dt)
         eng.set_solver(solver.regularization, solver.min_norm, solver.rank_tol,
-                       solver.free_curvature)
+                       solver.free_curvature, solver.damping_threshold, solver.damping_max)
         if solver.backend_name == "proxsuite":
             st = solver.backend.settings
             eng.set_proxsuite(float(st.get("eps_abs", 1e-9)), float(st.get("eps_rel", 0.0)),

@@ -47,6 +47,44 @@ direction with the task's, where it is optimal to ``O(μ / σ²)`` (1e-6 of the
 task's scale).  A level left to ``ε`` (the last, with no minimum-norm stage
 after it) keeps its ``ε`` alone.
 
+Near-singular directions (singularity-robust damped least squares; Nakamura
+& Hanafusa 1986, Maciejewski & Klein 1988, Chiaverini 1997).  The rank test
+(``rank_tol``, relative) decides which directions a level fixes; a direction
+it fixes can still be nearly singular: a repulsion row ``n^T J_o Z`` of norm
+0.005 m/rad under the EE task passes it, and its exact least-squares answer
+``z = b / σ`` is 200 times the row's speed, flipping sign as ``σ`` passes
+through zero.  So each level's *projected, weighted* rows ``M = W^1/2 A Z``
+(``Z`` the null space of the levels above; the level's own rows on the first
+level) are damped where they are near-singular: with ``M = U diag(σ) V^T``,
+every singular value ``σ_i < σ_0`` (``damping_threshold``) of the directions
+the level fixes gets the Tikhonov term ``λ_i² = λ_max² (1 - (σ_i/σ_0)²)``
+(``λ_max`` = ``damping_max``) along its own direction ``v_i`` only: the
+level's Hessian gains ``Σ λ_i² v_i v_i^T``, so the unconstrained level gives
+``z = V diag(σ/(σ² + λ²)) U^T b``, the damped least squares of the
+near-singular directions, and exactly the undamped (A26-A28) answer where
+every ``σ_i >= σ_0``.  The damping is restricted to the near-singular
+directions, not added to the whole level (``λ² I``), so that a level that is
+singular in one direction (the elbow's, or a repulsion row along an axis it
+cannot move) keeps its well-conditioned directions exact (strict priority is
+not traded there) and the closed forms of the tests stay exact away from a
+singularity.  The gain ``σ/(σ² + λ²)`` is continuous in ``σ``, equal to
+``1/σ_0`` at ``σ_0``, at most ``1/σ_0`` for ``λ_max >= σ_0/√2``, and
+``σ/λ_max²`` near 0: the command stays bounded and turns smoothly where a row
+changes sign.  Units: ``σ`` of a row in its own units per rad/s, times the
+square root of its weight (m/rad for the EE position and the repulsion, 1
+for orientation and posture rows).  Defaults ``σ_0 = 0.05``, ``λ_max = 0.1``
+(``solver: {damping_threshold: ..., damping_max: ...}`` in a stack YAML;
+0 turns it off).  The null-space basis handed to the levels below is the
+exact one (the damped direction is this level's, not theirs).
+
+Where a level's QP runs (a bound binds), its free directions ``N`` (the
+lower levels', ``σ = 0`` in this level) get the curvature ``max(μ, λ_max²)``
+of "Free directions" below, the damping of ``σ = 0``: a bound that couples
+them with the task makes the active face near-singular (a velocity-saturated
+elbow and the self-motion: the first level then moved 2.5 rad/s along ``N``,
+flipping sign every tick, on a reach toward the workspace edge), and the
+level no longer buys a residual of ``σ_face t`` with a motion ``t`` there.
+
 Minimum norm: directions that no level fixes are settled by a last,
 well-conditioned stage ``min 1/2 |x* + Z z|^2`` under the hard constraints.
 ``min_norm="auto"`` runs it when the last level has fewer rows than the
@@ -64,9 +102,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg.lapack import dgesdd as _dgesdd
 from scipy.linalg.lapack import dposv as _dposv
+from scipy.linalg.lapack import dpotrf as _dpotrf
 
 from wbc.errors import NoSolutionFound
 from wbc.qp.backends import Backend, make_backend
+
+#: ``σ_0`` and ``λ_max`` of the near-singular damping (module docstring)
+DAMPING_THRESHOLD = 0.05
+DAMPING_MAX = 0.1
 
 
 class Level:
@@ -166,14 +209,23 @@ class HierarchicalSolver:
             level fixes.
         free_curvature: ``μ`` of the module docstring, relative to the largest
             diagonal entry of a level's Hessian (0 disables it).
+        damping_threshold: ``σ_0`` of the module docstring, "Near-singular
+            directions" (row units per rad/s; 0 disables the damping).
+        damping_max: ``λ_max`` of the module docstring (same units).
         settings: backend settings (tolerances, iteration limits).
     """
 
     def __init__(self, n: int, backend: str = "proxsuite", regularization: float = 1e-10,
                  min_norm: str = "auto", rank_tol: float = 1e-9, free_curvature: float = 1e-6,
+                 damping_threshold: float = DAMPING_THRESHOLD, damping_max: float = DAMPING_MAX,
                  **settings: float) -> None:
         if not regularization > 0:
             raise ValueError(f"regularization must be > 0, got {regularization}")
+        for nm, v in (("damping_threshold", damping_threshold), ("damping_max", damping_max)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{nm} must be finite and >= 0, got {v}")
+        self.damping_threshold = float(damping_threshold)
+        self.damping_max = float(damping_max)
         if not (math.isfinite(free_curvature) and free_curvature >= 0):
             raise ValueError(f"free_curvature must be finite and >= 0, got {free_curvature}")
         self.free_curvature = float(free_curvature)
@@ -228,10 +280,42 @@ class HierarchicalSolver:
             self.info.skipped.append((k, str(exc)))
             return np.zeros(m)
 
+    def _damp(self, H: np.ndarray, blocks: list[tuple[np.ndarray, float | np.ndarray]]) -> None:
+        """Add ``Σ λ_i² v_i v_i^T`` to ``H`` in place over the near-singular
+        directions of a level's weighted rows ``M = [w^1/2 A]`` (``blocks``: each
+        ``(A, w)`` in the level's own variables; module docstring,
+        "Near-singular directions").  ``H`` is the level's Hessian
+        ``ε I + M^T M`` so far."""
+        s0, lmax = self.damping_threshold, self.damping_max
+        if not (s0 > 0 and lmax > 0):
+            return
+        m = H.shape[0]
+        if m == 1:   # one free direction: σ is the weighted column's norm
+            sig2 = 0.0
+            for A, w in blocks:
+                sig2 += float(np.sum(w * (A[:, 0] * A[:, 0])))
+            sig = math.sqrt(sig2)
+            if 0.0 < sig < s0:
+                H[0, 0] += lmax * lmax * (1.0 - sig2 / (s0 * s0))
+            return
+        rows = sum(A.shape[0] for A, _ in blocks)
+        if rows >= m:   # every σ² >= σ_0² (the common case) when H - (ε + σ_0²) I is PD
+            _, info = _dpotrf(H - (self.regularization + s0 * s0) * np.eye(m))
+            if info == 0:
+                return
+        M = np.vstack([A * (np.sqrt(w)[:, None] if np.ndim(w) else math.sqrt(w))
+                       for A, w in blocks])
+        _, s, Vt = _svd(M)
+        r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
+        _add_damping(H, s, Vt, r, s0, lmax)
+
     def _free_curvature(self, H: np.ndarray, N: np.ndarray) -> None:
-        """Add ``μ N N^T`` to ``H`` in place (module docstring, "Free directions")."""
-        if N.shape[1] and self.free_curvature > 0:
-            H += (self.free_curvature * float(np.max(np.diag(H)))) * (N @ N.T)
+        """Add ``μ N N^T`` to ``H`` in place (module docstring, "Free directions"),
+        ``μ`` at least ``λ_max²`` while the damping is on ("Near-singular
+        directions": the damping of a direction of ``σ = 0``)."""
+        fd = self.damping_max * self.damping_max if self.damping_threshold > 0 else 0.0
+        if N.shape[1] and (self.free_curvature > 0 or fd > 0):
+            H += max(self.free_curvature * float(np.max(np.diag(H))), fd) * (N @ N.T)
 
     def _first_level(self, k: int, lev: Level, cons: Constraints, need_null: bool,
                      reused: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -258,7 +342,9 @@ class HierarchicalSolver:
             U, s, Vt = lev.svd if lev.svd is not None else _svd(A0)
             r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
             N = Vt[r:].T
-            x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + eps / w0)))
+            lam2 = _lambda2(math.sqrt(w0) * s[:r], self.damping_threshold, self.damping_max)
+            c = eps / w0 if lam2 is None else (eps + lam2) / w0
+            x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + c)))
             if bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
                     not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all())):
                 self.backend.last_iterations = 0
@@ -279,6 +365,12 @@ class HierarchicalSolver:
                 Aw = A.T * w
                 H += Aw @ A
                 g -= Aw @ b
+        if svd_tried:    # (the SVD's point was outside: the same damping in the QP)
+            if lam2 is not None:
+                _add_damping(H, math.sqrt(w0) * s, Vt, r, self.damping_threshold,
+                             self.damping_max)
+        else:
+            self._damp(H, [(A, w) for A, _, w, _ in parts])
         if reused:
             if N is None:
                 N = null_space(parts[0][0] if len(parts) == 1 else np.vstack([p[0] for p in parts]),
@@ -336,6 +428,7 @@ class HierarchicalSolver:
                     H += Aw @ AZ
                     g -= Aw @ (b - A @ x)
                     AZs.append(AZ)
+                self._damp(H, [(AZ, p[2]) for AZ, p in zip(AZs, parts, strict=True)])
                 N = None
                 if reused:
                     N = null_space(AZs[0] if len(AZs) == 1 else np.vstack(AZs), self.rank_tol)
@@ -394,6 +487,26 @@ def _interval_qp(h: float, g: float, r: np.ndarray, lo: np.ndarray, up: np.ndarr
     zlo, zhi = min(zlo, 0.0), max(zhi, 0.0)   # z = 0 is feasible, up to rounding
     z = -float(g) / float(h)
     return zlo if z < zlo else (zhi if z > zhi else z)
+
+
+def _lambda2(sig: np.ndarray, s0: float, lmax: float) -> np.ndarray | None:
+    """``λ_i² = λ_max² (1 - (σ_i/σ_0)²)`` where ``σ_i < σ_0``, else 0; None when
+    no ``σ_i`` is below ``σ_0`` (or the damping is off)."""
+    if not (s0 > 0 and lmax > 0) or not len(sig) or sig[-1] >= s0:
+        return None
+    return np.where(sig < s0, (lmax * lmax) * (1.0 - (sig / s0) ** 2), 0.0)
+
+
+def _add_damping(H: np.ndarray, sig: np.ndarray, Vt: np.ndarray, r: int, s0: float,
+                 lmax: float) -> None:
+    """``H += Σ_{i<r, σ_i<σ_0} λ_i² v_i v_i^T`` (``sig`` descending, ``Vt`` its
+    right singular vectors as rows, ``r`` the rank)."""
+    lam2 = _lambda2(sig[:r], s0, lmax)
+    if lam2 is None:
+        return
+    j = int(np.argmax(lam2 > 0))      # the first damped one (sig descending)
+    V = Vt[j:r]
+    H += (V.T * lam2[j:]) @ V
 
 
 def _unconstrained(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:

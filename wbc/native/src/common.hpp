@@ -105,6 +105,7 @@ struct WideFactor {
   Mat A;        // when not
   Mat N;        // orthonormal null-space basis (n x (n - r))
   int r = 0;
+  double smin_lb = 0.0;  // when not svd: a lower bound of A's smallest singular value
 };
 
 inline WideFactor factor_wide(const Mat &A, double rank_tol) {
@@ -123,6 +124,7 @@ inline WideFactor factor_wide(const Mat &A, double rank_tol) {
       f.svd = false;
       f.A = A;
       f.r = static_cast<int>(m);
+      f.smin_lb = 1.0 / Ri.norm();  // sigma_min(R) = 1/|R^-1|_2 >= 1/|R^-1|_F
       Mat E = Mat::Zero(n, n - m);  // Q's last n - m columns, without forming Q
       E.bottomRows(n - m).setIdentity();
       f.N.noalias() = qr.householderQ() * E;
@@ -135,16 +137,59 @@ inline WideFactor factor_wide(const Mat &A, double rank_tol) {
   return f;
 }
 
-// argmin |A x - b|^2 + c |x|^2 (c = eps / w) on the factorisation
-inline Vec wide_least_squares(const WideFactor &f, const Vec &b, double c) {
+// the SVD form of a factorisation (the same null space and rank test as the reference)
+inline WideFactor factor_wide_svd(const Mat &A, double rank_tol) {
+  WideFactor f;
+  f.d = svd_full(A);
+  f.r = rel_rank(f.d.s, rank_tol);
+  f.N = f.d.V.rightCols(A.cols() - f.r);
+  return f;
+}
+
+// wbc.qp.hierarchy._lambda2: lambda_i^2 = lmax^2 (1 - (sigma_i/s0)^2) where
+// sigma_i < s0, else 0 (sigma descending); false when none is below s0 (or off)
+inline bool lambda2(const Vec &sig, double s0, double lmax, Vec &lam2) {
+  const Eigen::Index r = sig.size();
+  if (!(s0 > 0 && lmax > 0) || r == 0 || sig[r - 1] >= s0) return false;
+  lam2.resize(r);
+  for (Eigen::Index i = 0; i < r; ++i) {
+    const double q = sig[i] / s0;
+    lam2[i] = sig[i] < s0 ? (lmax * lmax) * (1.0 - q * q) : 0.0;
+  }
+  return true;
+}
+
+// wbc.qp.hierarchy._add_damping: H += sum_{i<r, sigma_i<s0} lambda_i^2 v_i v_i^T
+// (V: the right singular vectors as columns)
+inline void add_damping(Mat &H, const Vec &sig, const Mat &V, int r, double s0, double lmax) {
+  Vec lam2;
+  if (!lambda2(sig.head(r), s0, lmax, lam2)) return;
+  int j = 0;
+  while (j < r && !(lam2[j] > 0)) ++j;
+  const Mat Vd = V.middleCols(j, r - j);
+  H.noalias() += Vd * lam2.tail(r - j).asDiagonal() * Vd.transpose();
+}
+
+// argmin w |A x - b|^2 + eps |x|^2 + sum_i lambda_i^2 (v_i^T x)^2 on the
+// factorisation; the lambda_i^2 (wbc.qp.hierarchy, "Near-singular directions") of
+// the weighted singular values sqrt(w) sigma_i below s0 (the QR form only when
+// none is: see first_level)
+inline Vec wide_least_squares(const WideFactor &f, const Vec &b, double eps, double w,
+                              double s0, double lmax) {
+  const double c = eps / w;
   if (!f.svd) {
     Mat G = f.A * f.A.transpose();
     G.diagonal().array() += c;
     return f.A.transpose() * G.llt().solve(b);
   }
   const int r = f.r;
+  Vec lam2;
+  const bool damped = lambda2(std::sqrt(w) * f.d.s.head(r), s0, lmax, lam2);
   Vec y = f.d.U.leftCols(r).transpose() * b;
-  for (int i = 0; i < r; ++i) y[i] *= f.d.s[i] / (f.d.s[i] * f.d.s[i] + c);
+  for (int i = 0; i < r; ++i) {
+    const double ci = damped ? (eps + lam2[i]) / w : c;
+    y[i] *= f.d.s[i] / (f.d.s[i] * f.d.s[i] + ci);
+  }
   return f.d.V.leftCols(r) * y;
 }
 

@@ -103,8 +103,10 @@ class Engine {
 
   // ------------------------------------------------------------ set-up calls
   void set_solver(double regularization, const std::string &min_norm, double rank_tol,
-                  double free_curvature) {
+                  double free_curvature, double damping_threshold, double damping_max) {
     solver_.eps = regularization;
+    solver_.damp_s0 = damping_threshold;
+    solver_.damp_lmax = damping_max;
     solver_.free_curvature = free_curvature;
     solver_.min_norm = min_norm == "always" ? 2 : (min_norm == "never" ? 0 : 1);
     solver_.rank_tol = rank_tol;

@@ -168,6 +168,8 @@ struct Part {
 class Hierarchy {
  public:
   double eps = 1e-10, rank_tol = 1e-9, free_curvature = 1e-6;
+  // sigma_0 and lambda_max of the near-singular damping (HierarchicalSolver)
+  double damp_s0 = 0.05, damp_lmax = 0.1;
   int min_norm = 1;  // 0 never, 1 auto, 2 always
   std::unique_ptr<QPBackend> backend;
   std::vector<std::pair<int, std::string>> skipped;  // SolveInfo.skipped
@@ -209,6 +211,7 @@ class Hierarchy {
           g.noalias() -= Aw * (p->b - p->A * x);
           AZs.push_back(std::move(AZ));
         }
+        damp(H, AZs, parts);
         if (reused) {
           N = null_space(stack_rows(AZs), rank_tol);
           haveN = true;
@@ -327,10 +330,56 @@ class Hierarchy {
     return M;
   }
 
+  // HierarchicalSolver._damp: H += sum lambda_i^2 v_i v_i^T over the near-singular
+  // directions of the level's weighted rows [w^1/2 B] (B[i]: parts[i]'s rows in
+  // the level's variables); H = eps I + M^T M so far
+  void damp(Mat &H, const std::vector<Mat> &B, const std::vector<const Part *> &parts) {
+    const double s0 = damp_s0, lmax = damp_lmax;
+    if (!(s0 > 0 && lmax > 0)) return;
+    const long m = H.rows();
+    if (m == 1) {  // one free direction: sigma is the weighted column's norm
+      double sig2 = 0.0;
+      for (size_t k = 0; k < B.size(); ++k) {
+        const Part &p = *parts[k];
+        const auto c = B[k].col(0);
+        double t = 0.0;  // (numpy: np.sum(w * (a * a)) per part)
+        for (Eigen::Index i = 0; i < c.size(); ++i)
+          t += (p.per_row ? p.wrow[i] : p.w) * (c[i] * c[i]);
+        sig2 += t;
+      }
+      const double sig = std::sqrt(sig2);
+      if (0.0 < sig && sig < s0) H(0, 0) += lmax * lmax * (1.0 - sig2 / (s0 * s0));
+      return;
+    }
+    long rows = 0;
+    for (const Mat &b : B) rows += b.rows();
+    if (rows >= m) {  // every sigma^2 >= s0^2 (the common case) when H - (eps + s0^2) I is PD
+      Mat T = H;
+      T.diagonal().array() -= eps + s0 * s0;
+      llt_.compute(T);
+      if (llt_.info() == Eigen::Success) return;
+    }
+    Mat M(rows, m);
+    long r = 0;
+    for (size_t k = 0; k < B.size(); ++k) {
+      const Part &p = *parts[k];
+      const long nr = B[k].rows();
+      if (p.per_row)
+        M.middleRows(r, nr) = p.wrow.cwiseSqrt().asDiagonal() * B[k];
+      else
+        M.middleRows(r, nr) = std::sqrt(p.w) * B[k];
+      r += nr;
+    }
+    const SVDResult d = svd_full(M);
+    add_damping(H, d.s, d.V, rel_rank(d.s, rank_tol), s0, lmax);
+  }
+
   // HierarchicalSolver._free_curvature: H += mu N N^T, mu = free_curvature max(diag H)
+  // (at least lambda_max^2 while the damping is on: the damping of a direction of sigma 0)
   void add_free_curvature(Mat &H, const Mat &N) const {
-    if (N.cols() == 0 || !(free_curvature > 0)) return;
-    const double mu = free_curvature * H.diagonal().maxCoeff();
+    const double fd = damp_s0 > 0 ? damp_lmax * damp_lmax : 0.0;
+    if (N.cols() == 0 || !(free_curvature > 0 || fd > 0)) return;
+    const double mu = std::max(free_curvature * H.diagonal().maxCoeff(), fd);
     H.noalias() += mu * (N * N.transpose());
   }
 
@@ -341,13 +390,20 @@ class Hierarchy {
     const Part &p0 = *parts[0];
     const long n = cons.lb.size();
     const bool svd_tried = need_null && parts.size() == 1 && p0.A.rows() < n && !p0.per_row;
+    WideFactor own;
+    const WideFactor *f = nullptr;
     if (svd_tried) {
-      WideFactor own;
       if (!given) own = factor_wide(p0.A, rank_tol);
-      const WideFactor &f = given ? *given : own;
-      N = f.N;
+      f = given ? given : &own;
+      // the QR form proves every singular value far from singular, or the SVD
+      // (the reference's) gives the near-singular damping
+      if (!f->svd && damp_s0 > 0 && damp_lmax > 0 && !(std::sqrt(p0.w) * f->smin_lb >= damp_s0)) {
+        own = factor_wide_svd(p0.A, rank_tol);
+        f = &own;
+      }
+      N = f->N;
       haveN = true;
-      Vec x = wide_least_squares(f, p0.b, eps / p0.w);
+      Vec x = wide_least_squares(*f, p0.b, eps, p0.w, damp_s0, damp_lmax);
       if (inside(x, cons)) {
         backend->last_iterations = 0;
         return x;
@@ -379,6 +435,14 @@ class Hierarchy {
         g.noalias() -= Aw * p.b;
       }
     }
+    if (svd_tried) {  // (the closed form's point was outside: the same damping in the QP)
+      if (f->svd) add_damping(H, std::sqrt(p0.w) * f->d.s, f->d.V, f->r, damp_s0, damp_lmax);
+    } else {
+      std::vector<Mat> &B = B_;
+      B.clear();
+      for (const Part *pp : parts) B.push_back(pp->A);
+      damp(H, B, parts);
+    }
     if (reused) {
       if (!haveN) {
         N = null_space(stack_rows(parts), rank_tol);
@@ -400,6 +464,7 @@ class Hierarchy {
 
   Mat R_, H0_;
   Vec g0_;
+  std::vector<Mat> B_;
   Eigen::LLT<Mat> llt_;
 };
 
