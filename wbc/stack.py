@@ -402,12 +402,14 @@ class Stack:
 
     def step(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (),
              q_ref: np.ndarray | None = None) -> Command:
-        """A safe tick: the QP command, or hold position (``q_dot = 0``) with the reason.
+        """A safe tick: the QP command, or the safe stop (:meth:`stop_command`: hold
+        position, or decelerate within the joint acceleration limit) with the reason.
 
         The tasks' errors and Jacobians are taken at ``q`` (the measured joints);
         the command is ``θ_d = q_ref ⊕ q' dt`` (``q_ref`` defaults to ``q``: (A30)).
         Integrating from the previous command instead of the measurement gives
         the EE error integral action against a compliant servo under load.
+        A non-finite ``q`` stops from the last valid joint positions.
         """
         q = np.asarray(q, dtype=float)
         valid = q.shape == (self.robot.nq,) and bool(np.all(np.isfinite(q)))
@@ -422,16 +424,45 @@ class Stack:
             if hold is None:
                 raise ValueError(f"no safe command: {exc}, and no earlier valid joint "
                                  "positions to hold") from None
-            log.warning("tick not solved, holding position: %s", exc)
+            qd, how = self.stop_command(hold)
+            log.warning("tick not solved, %s: %s", how, exc)
             for lim in self.limits:
-                lim.command_sent(np.zeros(self.robot.nv))
-            return Command(np.zeros(self.robot.nv), hold.copy(), self.last_beta, ok=False,
-                           message=str(exc), engine=self.engine)
+                lim.command_sent(qd)
+            target = hold.copy() if not qd.any() else self.robot.integrate(hold, qd * self.dt)
+            return Command(qd, target, self.last_beta, ok=False,
+                           message=f"{exc} ({how})", engine=self.engine)
         self._last_good_q = q.copy()
         for lim in self.limits:
             lim.command_sent(qd)
         return Command(qd, self.robot.integrate(base, qd * self.dt), self.last_beta,
                        warnings=list(self._warnings), engine=self.engine)
+
+    def stop_command(self, q_ref: np.ndarray) -> tuple[np.ndarray, str]:
+        """The safe stop's ``q'`` (rad/s) from the configuration ``q_ref`` (rad),
+        for a tick that is not solved (:meth:`step`) or held (the loop's hold
+        ticks), and what it does.
+
+        Without a joint acceleration limit: ``q' = 0`` (hold position).  With
+        one (:class:`~wbc.limits.JointAccelerationLimit`), a step from the
+        previous command to 0 is what the limit forbids, so the stop
+        decelerates: ``q'`` is the point nearest 0 of the limit's box, i.e.
+        every joint slows by at most ``a_max dt`` per tick, within the joint
+        position and velocity limits (they win over the acceleration bound,
+        and the braking bound keeps each joint able to stop before its
+        position limit).  Repeated, it reaches rest in ``|q'| / a_max`` s."""
+        n = self.robot.nv
+        qd = np.zeros(n)
+        acc = [lim for lim in self.limits if isinstance(lim, JointAccelerationLimit)]
+        if not acc:
+            return qd, "holding position"
+        ctx = TickContext(self.dt, q_ref=np.asarray(q_ref, dtype=float),
+                          rank_tol=self.solver.rank_tol)
+        for lim in acc:
+            lo, hi = lim.box(self.robot, ctx)
+            np.minimum(np.maximum(qd, lo, out=qd), hi, out=qd)
+        if not qd.any():
+            return qd, "holding position"
+        return qd, "decelerating within the joint acceleration limit"
 
     def closed_form(self, q: np.ndarray, pairs: Sequence[ClosestPair] = (), top: str = "pose",
                     obstacle: str | None = "repulsion", recovery: str | None = "posture"

@@ -173,17 +173,22 @@ def test_ee_task_converges_under_the_limit():
     assert errs[-1] < 1e-4
 
 
-def test_a_held_tick_resets_the_previous_command():
-    """A tick the stack cannot solve sends zero velocity: the next bound is around 0."""
+def test_a_held_tick_decelerates_from_the_previous_command():
+    """A tick the stack cannot solve stops within the limit (issue 16: it sent 0,
+    a jump of 0.5 rad/s = 12.5 x a_max dt): the command sent, and the next
+    bound's centre, is the previous one slowed by a_max dt."""
     stack = _stack()
     acc = _acc(stack)
     acc.command_sent(np.full(stack.robot.nv, 0.5))
     q_bad = np.full(stack.robot.nv, np.nan)
     q_ok = stack.robot.q_ref.copy()
     cmd = stack.step(q_ok, ())          # a valid tick first (the hold needs a last good q)
+    prev = acc.previous.copy()
     cmd = stack.step(q_bad, ())
-    assert not cmd.ok
-    np.testing.assert_array_equal(acc.previous, 0.0)
+    assert not cmd.ok and "decelerating" in cmd.message
+    np.testing.assert_array_equal(acc.previous, cmd.q_dot)
+    assert np.all(np.abs(cmd.q_dot - prev) <= acc.a_max * stack.dt + 1e-12)
+    assert np.all(np.abs(cmd.q_dot) < np.abs(prev) + 1e-12)
 
 
 def test_bad_a_max_in_python_is_a_clear_error(baxter):

@@ -244,8 +244,10 @@ def test_posture_reference_is_released_smoothly_when_the_obstacle_goes(carry_set
 
 
 def test_a_hold_still_tick_is_reported_to_the_limits(carry_setup):
-    """When the loop holds the arm still itself (a stale sensor, a stale camera),
-    the acceleration limit's previous command is the zero it sent."""
+    """When the loop holds the arm itself (a stale sensor, a stale camera), the
+    acceleration limit's previous command is what it sent: with the limit, a
+    stop decelerating by a_max dt a tick (issue 16: it jumped from 0.3 rad/s
+    to 0, 7.5 x a_max), then 0."""
     from wbc.limits import JointAccelerationLimit
 
     world, stack, stage = carry_setup()
@@ -261,6 +263,10 @@ def test_a_hold_still_tick_is_reported_to_the_limits(carry_setup):
     ctrl = _controller(world, stack, stage, obstacles=Stale())
     acc.command_sent(np.full(stack.robot.nv, 0.3))
     ctrl.run(0.03)
+    ticks = round(0.03 / stack.dt)
+    np.testing.assert_allclose(np.abs(acc.previous), max(0.3 - 4.0 * stack.dt * ticks, 0.0),
+                               atol=1e-12)
+    ctrl.run(0.1)
     np.testing.assert_array_equal(acc.previous, 0.0)
 
 

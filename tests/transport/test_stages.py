@@ -256,11 +256,16 @@ class FakeStack:
         self.last_beta, self.ok = beta, ok
         self.limits = [Limit()]
         self.steps = []
+        self.stops = []
 
     def step(self, q, pairs, q_ref=None):
         self.steps.append((q, pairs, q_ref))
         return SimpleNamespace(q_target=q_ref + 0.01, q_dot=np.ones_like(q), ok=self.ok,
                                beta=0.7, message="level 0 not solved")
+
+    def stop_command(self, q_ref):   # (Stack.stop_command: no acceleration limit here)
+        self.stops.append(q_ref)
+        return np.zeros_like(q_ref), "holding position"
 
 
 class Policy:
@@ -334,6 +339,7 @@ def test_a_hold_tick_commands_the_integration_base_and_tells_the_limits():
     assert tick.q_cmd is not tick.q_base
     assert not tick.dq_cmd.any() and tick.ok and tick.beta == 0.4
     np.testing.assert_array_equal(stack.limits[0].sent[0], np.zeros(2))
+    assert stack.stops == [tick.q_base]          # the stack's safe stop, from θ_c
 
 
 # ---------------------------------------------------------- command, log

@@ -333,8 +333,9 @@ class NativeEngine:
         """``len(targets)`` ticks in one call, with perfect tracking (A30):
         at ``q_k`` the stack's pose task gets ``targets[k]`` (world; pin.SE3 or
         4 x 4) and ``velocities[k]`` ([v; ω], world-aligned, m/s and rad/s; none:
-        at rest), the command is :meth:`Stack.step`'s (held at ``q' = 0`` when a
-        tick cannot be solved) and ``q_{k+1} = q_k + q'_k dt``.  No obstacle.
+        at rest), the command is :meth:`Stack.step`'s (its safe stop when a tick
+        cannot be solved: ``q' = 0``, or decelerating within the joint
+        acceleration limit) and ``q_{k+1} = q_k + q'_k dt``.  No obstacle.
         Returns ``q`` (N+1, nv), ``q'`` (N, nv) and ``ok`` (N,).  Afterwards the
         pose task holds the last target and the limits the last command, as
         after the same ticks one by one."""

@@ -218,8 +218,10 @@ class Solve:
     follows the offset without the pose task's ``1/K_e`` lag) plus, when the
     command is integrated (``integrate="command"``), the sag integral
     ``(sag_gain + avoid_sag_gain (1 - β)) (x^_d - x)`` on the EE position error
-    (β of the last tick).  On a hold tick the command is θ_c with zero velocity
-    (also reported to the limits as the command sent); otherwise the posture
+    (β of the last tick).  On a hold tick the command is θ_c with zero velocity,
+    or, with a joint acceleration limit, a stop decelerating within it from θ_c
+    (:meth:`wbc.stack.Stack.stop_command`; also reported to the limits as the
+    command sent); otherwise the posture
     policy sets the posture reference and the stack is solved at the measured
     joints, integrated from θ_c (an unsolved tick holds position and says why).
     """
@@ -236,6 +238,7 @@ class Solve:
         self.integrate = integrate
         self.sag_gain = float(sag_gain)
         self.avoid_sag_gain = float(avoid_sag_gain)
+        self._stopping = False   # a hold tick is decelerating (stop_command)
 
     def sag(self) -> float:
         """The sag integral's gain this tick (1/s): higher while an obstacle moves
@@ -259,11 +262,20 @@ class Solve:
                              self.target_velocity(tick))
         self.pose.set_offset(tick.offset)
         if tick.hold is not None:
-            tick.q_cmd, tick.dq_cmd, tick.ok = tick.q_base.copy(), np.zeros_like(tick.q), True
+            # the safe stop (Stack.stop_command): q' = 0 at θ_c, or decelerating
+            # within the joint acceleration limit when the stack has one
+            qd, how = stack.stop_command(tick.q_base)
+            tick.q_cmd = tick.q_base.copy() if not qd.any() else \
+                stack.robot.integrate(tick.q_base, qd * stack.dt)
+            tick.dq_cmd, tick.ok = qd, True
             tick.beta = stack.last_beta
             for lim in stack.limits:      # (the acceleration limit's previous command)
                 lim.command_sent(tick.dq_cmd)
+            if qd.any() and not self._stopping:   # (said once per stop)
+                tick.say(f"hold ({tick.hold}): {how}")
+            self._stopping = bool(qd.any())
             return
+        self._stopping = False
         if self.posture_ref is not None:
             free = stack.last_beta >= 1.0     # no obstacle within L_max last tick
             self.posture.update(tick.k, tick.q, free, self.posture_ref)

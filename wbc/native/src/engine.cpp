@@ -422,6 +422,15 @@ class Engine {
   // the pose task's target set from C++ (a rollout): 4 x 4 homogeneous, velocity (6) or null
   PoseTask *pose_task(int id) { return dynamic_cast<PoseTask *>(tasks_.at(id).get()); }
 
+  // Stack.stop_command at the last tick's state: 0, or within each acceleration
+  // limit's box (position and velocity limits, braking) the point nearest 0
+  void stop_command(Eigen::Ref<Vec> qd) {
+    qd.setZero();
+    for (int i : stack_limits_)
+      if (limits_[i]->stop_box(tick_, lo_, hi_))
+        for (int k = 0; k < nv_; ++k) qd[k] = np_min(np_max(qd[k], lo_[k]), hi_[k]);
+  }
+
   // Limit.command_sent for every limit of the stack (ticks run from C++)
   void command_sent(const Vec &qd) {
     for (int i : stack_limits_) limits_[i]->command_sent(qd);
@@ -847,7 +856,8 @@ static void py_update(Engine &eng, py::handle q_obj) {
 
 // Ticks run in C++ with perfect tracking (A30): at q_k the pose task's target
 // is targets[k] (4 x 4, world) with velocity velocities[k] (6, or none), the
-// command q'_k is solved (Stack.step: on NoSolution, hold with q'_k = 0),
+// command q'_k is solved (Stack.step: on NoSolution, the safe stop of
+// Stack.stop_command: q'_k = 0, or decelerating within the acceleration limit),
 // every limit is told the command, and q_{k+1} = q_k + q'_k dt.  Returns
 // (q (N+1, nv), q' (N, nv), ok (N)).
 static py::tuple py_rollout(Engine &eng, py::handle q0_obj, int pose_id, CArray targets,
@@ -892,8 +902,8 @@ static py::tuple py_rollout(Engine &eng, py::handle q0_obj, int pose_id, CArray 
     try {
       qd = eng.solve(q, qobj, none, nullptr, false);
       okp[k] = true;
-    } catch (const NoSolution &) {
-      qd.setZero();
+    } catch (const NoSolution &) {  // Stack.step: the safe stop (decelerating)
+      eng.stop_command(qd);
       okp[k] = false;
     }
     eng.command_sent(qd);

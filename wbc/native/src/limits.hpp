@@ -29,6 +29,9 @@ class Limit {
   virtual void write_back(bool /*commands*/) {}
   // Limit.command_sent, for ticks run from C++ (a rollout)
   virtual void command_sent(const Vec &) {}
+  // the box a safe stop keeps within (wbc.stack.Stack.stop_command: the
+  // acceleration limit's), or false
+  virtual bool stop_box(Tick &, Vec &, Vec &) { return false; }
 };
 
 // wbc.limits.base.back_at_limit_speed: where lb > ub the joint is sent back at
@@ -158,6 +161,8 @@ class JointAccelerationLimit : public Limit {
   }
 
   const std::vector<std::string> *warnings() const override { return &warnings_; }
+
+  bool stop_box(Tick &t, Vec &lo, Vec &hi) override { return box(t, lo, hi); }
 
   void write_back(bool commands) override {
     static py::handle s_relaxed = intern("relaxed"), s_warnings = intern("warnings"),
