@@ -502,7 +502,11 @@ def build_task(cfg: TaskConfig, robot: RobotModel, file: str | Path | None = Non
     naming ``file`` and the field under ``where``."""
     cls = task_class(cfg.type)
     try:
-        return cls.from_config(cfg, robot)
+        task = cls.from_config(cfg, robot)
+        max_error = getattr(cfg, "max_error", None)
+        if max_error is not None:   # (MaskedTaskConfig: the linear error's saturation, m)
+            task.max_error = float(max_error)
+        return task
     except ConfigError as exc:
         raise _relocated(exc, file, where) from None
     except ValueError as exc:

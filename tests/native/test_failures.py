@@ -141,7 +141,9 @@ def test_non_finite_target_never_nan(avoid):
     T = pin.SE3(np.eye(3), np.array([np.nan, 0.0, 0.5]))
     for s in (a, b):
         s.step(q)
-        s.pose.set_target(T)
+        with pytest.raises(ValueError, match="task 'pose': the target pose must be finite"):
+            s.pose.set_target(T)
+        s.pose.target, s.pose._desired = T, None   # (past set_target's check)
     ca, cb = a.step(q), b.step(q)
     assert not ca.ok and not cb.ok       # both hold
     assert np.array_equal(ca.q_target, cb.q_target) and not np.any(cb.q_dot)

@@ -55,14 +55,19 @@ class TaskConfig(Strict):
 class MaskedTaskConfig(TaskConfig):
     """A task with a fixed number of rows (``size``): ``gain`` (1/s, one value or
     one per row), ``mask`` (one boolean per row, false drops it; not all false)
-    and ``axis_weights`` (one value or one per row, > 0).  A task type's schema
-    derives from it and sets ``size``."""
+    and ``axis_weights`` (one value or one per row, > 0); ``max_error`` (m, > 0,
+    default 1): the norm the linear error is saturated to before the gain
+    (a target 1e9 m away gives a bounded command toward it).  A task type's
+    schema derives from it and sets ``size``."""
 
     size: ClassVar[int] = 6
 
     gain: NonNegative | list[NonNegative] = 5.0
     mask: list[bool] | None = None
     axis_weights: Positive | list[Positive] = 1.0
+    #: the linear error's saturation (m): a target farther away asks
+    #: ``gain * max_error`` toward it (wbc.tasks.base.saturate)
+    max_error: Positive = 1.0
 
     @field_validator("gain", "axis_weights")
     @classmethod

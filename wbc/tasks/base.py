@@ -21,6 +21,7 @@ the lower levels.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -34,6 +35,9 @@ from wbc.robot.model import RobotModel
 
 if TYPE_CHECKING:
     from wbc.config.task import TaskConfig
+
+#: default saturation of a task's linear error (m): :func:`saturate`
+MAX_ERROR = 1.0
 
 
 @dataclass
@@ -142,6 +146,11 @@ class Masked:
 
     #: the number of rows before masking
     size: ClassVar[int] = 6
+    #: the rows before masking that hold the linear error (m), saturated to
+    #: ``max_error`` in the rows (:func:`saturate`), or None (an orientation)
+    linear: ClassVar[slice | None] = slice(0, 3)
+    #: the linear error's saturation (m, :func:`saturate`)
+    max_error: float = MAX_ERROR
 
     def _init_frame(self, robot: RobotModel, frame: str | None, axes: str) -> None:
         """``self.frame`` (default the robot's ``ee_frame``), its ``frame_id`` and
@@ -195,8 +204,12 @@ class Masked:
 
     def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """``J q' = ff + K e`` on the kept rows."""
+        """``J q' = ff + K sat(e)`` on the kept rows, ``sat`` the saturation of the
+        linear error to ``max_error`` (m, :func:`saturate`)."""
         e, J, ff = self._terms(robot)
+        if self.linear is not None:
+            e = e.copy()
+            e[self.linear] = saturate(e[self.linear], self.max_error)
         return self._select(J, ff + self.gain * e)
 
     def _select(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -205,6 +218,42 @@ class Masked:
 
     def _select_vec(self, v: np.ndarray) -> np.ndarray:
         return v if self.rows is None else v[self.rows]
+
+
+def finite_input(task: str, what: str, value: Any, shape: tuple[int, ...] | None = None
+                 ) -> np.ndarray:
+    """``value`` as a float array, or a ``ValueError`` naming the task and the
+    value when it is not finite (or not of ``shape``): a NaN or inf target
+    must never reach the rows (a NaN command)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"task {task!r}: {what} must be numbers, got {value!r}") from None
+    if shape is not None and a.shape != shape:
+        raise ValueError(f"task {task!r}: {what} must have shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"task {task!r}: {what} must be finite, got {a.tolist()}")
+    return a
+
+
+def check_max_error(max_error: float) -> float:
+    """``max_error`` (m) as a float: finite and > 0, else a ``ValueError``."""
+    m = float(max_error)
+    if not (math.isfinite(m) and m > 0):
+        raise ValueError(f"max_error must be finite and > 0 (m), got {max_error!r}")
+    return m
+
+
+def saturate(e: np.ndarray, max_error: float) -> np.ndarray:
+    """The linear error ``e`` (3 values, m; in place) scaled to norm at most
+    ``max_error`` (its direction kept): a target far away (1e9 m) asks the
+    bounded ``K max_error`` toward it, as the error clamping of Buss (2009,
+    "clampMag") does, instead of rows no QP can solve.  The norm is summed in
+    order, as the native engine does (``src/tasks.hpp``)."""
+    n = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    if n > max_error:
+        e[:3] *= max_error / n
+    return e
 
 
 def _per_row(v: float | Sequence[float] | np.ndarray, n: int, what: str) -> np.ndarray:

@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from wbc.config.task import MaskedTaskConfig
 from wbc.robot.model import RobotModel
-from wbc.tasks.base import Masked, Task
+from wbc.tasks.base import MAX_ERROR, Masked, Task, check_max_error, finite_input
 from wbc.tasks.registry import register_task
 
 
@@ -40,15 +40,18 @@ class ComTask(Masked, Task):
         target: target CoM (world, m); None: the CoM at the first tick.
         gain: ``K`` (1/s), scalar or 3 values.
         mask, axis_weights: see :class:`~wbc.tasks.base.Masked`.
+        max_error: the error's saturation (m, :func:`wbc.tasks.base.saturate`).
     """
 
     size = 3
 
     def __init__(self, robot: RobotModel, target: Sequence[float] | None = None,
                  gain: float | Sequence[float] = 5.0, mask: Sequence[bool] | None = None,
-                 axis_weights: float | Sequence[float] = 1.0, name: str = "com") -> None:
+                 axis_weights: float | Sequence[float] = 1.0, name: str = "com",
+                 max_error: float = MAX_ERROR) -> None:
         self.name = name
         self._init_rows(gain, mask, axis_weights)
+        self.max_error = check_max_error(max_error)
         self._data = robot.model.createData()
         #: target CoM (world, m), or None: held at the first tick's
         self.target: np.ndarray | None = None if target is None else np.asarray(target, float)
@@ -58,7 +61,7 @@ class ComTask(Masked, Task):
 
     def set_target(self, com: Sequence[float]) -> None:
         """Target CoM (world, m)."""
-        self.target = np.array(com, dtype=float)
+        self.target = finite_input(self.name, "the target CoM", com, (3,))
 
     def _update(self, robot: RobotModel) -> None:
         q = robot.q

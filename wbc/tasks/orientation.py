@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from wbc.config.task import MaskedTaskConfig
 from wbc.robot.model import RobotModel
-from wbc.tasks.base import Masked, Task
+from wbc.tasks.base import Masked, Task, finite_input
 from wbc.tasks.frames import Axes, orientation_terms
 from wbc.tasks.registry import register_task
 
@@ -50,6 +50,7 @@ class OrientationTask(Masked, Task):
     """
 
     size = 3
+    linear = None    # (an angle error is at most pi rad: nothing to saturate)
 
     def __init__(self, robot: RobotModel, frame: str | None = None,
                  target: np.ndarray | None = None, gain: float | Sequence[float] = 5.0,
@@ -65,7 +66,10 @@ class OrientationTask(Masked, Task):
 
     def set_target(self, rotation: np.ndarray, velocity: Sequence[float] | None = None) -> None:
         """Target rotation (world, 3 x 3) and angular velocity (world, rad/s)."""
-        self.target = np.array(rotation, dtype=float)
+        target = finite_input(self.name, "the target rotation", rotation, (3, 3))
+        if velocity is not None:
+            velocity = finite_input(self.name, "the target angular velocity", velocity, (3,))
+        self.target = target
         self.target_velocity[:] = 0.0 if velocity is None else velocity
 
     def _terms(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -31,6 +31,7 @@ meet).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -39,7 +40,7 @@ import pinocchio as pin
 
 from wbc.config.task import MaskedTaskConfig
 from wbc.robot.model import LOCAL, RobotModel
-from wbc.tasks.base import Masked, Task, TickContext
+from wbc.tasks.base import Masked, Task, TickContext, finite_input, saturate
 from wbc.tasks.frames import Axes, orientation_terms, position_terms
 from wbc.tasks.registry import register_task
 
@@ -90,7 +91,15 @@ class PoseTask(Masked, Task):
         m/s, rad/s).  Called every tick, so it only stores: the target's body twist
         is formed where the rows are (:meth:`compute_rows`)."""
         # (SE3.copy: a quarter of the cost of the pin.SE3(pose) overload resolution)
-        self.target = pose.copy() if type(pose) is pin.SE3 else pin.SE3(pose)
+        target = pose.copy() if type(pose) is pin.SE3 else pin.SE3(pose)
+        if not (math.isfinite(float(target.translation.sum()))
+                and math.isfinite(float(target.rotation.sum()))):
+            raise ValueError(f"task {self.name!r}: the target pose must be finite, got "
+                             f"translation {target.translation.tolist()}, rotation "
+                             f"{target.rotation.tolist()}")
+        if velocity is not None:
+            velocity = finite_input(self.name, "the target velocity", velocity, (6,))
+        self.target = target
         self._desired = None
         if velocity is None:
             self.target_velocity.fill(0.0)
@@ -99,6 +108,10 @@ class PoseTask(Masked, Task):
 
     def set_offset(self, offset: np.ndarray) -> None:
         """Admittance offset ``Δx`` (world frame, m), added to the target translation."""
+        offset = np.asarray(offset, dtype=float)
+        if not math.isfinite(float(offset.sum())):
+            raise ValueError(f"task {self.name!r}: the offset must be finite, got "
+                             f"{offset.tolist()}")
         self.offset[:] = offset
         self._desired = None
 
@@ -143,13 +156,15 @@ class PoseTask(Masked, Task):
 
     def compute_rows(self, robot: RobotModel, ctx: TickContext | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e e_x`` (kept rows)."""
+        """(A17-A18): ``J q' = Jlog6(M) ν_d + K_e sat(e_x)`` (kept rows; ``sat``:
+        the linear part's norm at most ``max_error``, m, :func:`wbc.tasks.base.saturate`)."""
         if self.axes == "world":
             return super().compute_rows(robot, ctx)
         Md = self.desired_pose(robot)
         Mi = Md.actInv(robot.data.oMf[self.frame_id])          # M^-1 = oMd^-1 oMe
         A = pin.Jlog6(Mi) @ pin.getFrameJacobian(robot.model, robot.data, self.frame_id, LOCAL)
-        b = self.gain * pin.log6(Mi).vector
+        e = saturate(pin.log6(Mi).vector, self.max_error)       # (-e: sign-symmetric)
+        b = self.gain * e
         b *= -1.0                                               # e = log6(M) = -log6(M^-1)
         v = self.target_velocity
         if v.any():

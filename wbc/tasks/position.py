@@ -20,7 +20,7 @@ import numpy as np
 
 from wbc.config.task import MaskedTaskConfig
 from wbc.robot.model import RobotModel
-from wbc.tasks.base import Masked, Task
+from wbc.tasks.base import MAX_ERROR, Masked, Task, check_max_error, finite_input
 from wbc.tasks.frames import Axes, position_terms
 from wbc.tasks.registry import register_task
 
@@ -60,8 +60,10 @@ class PositionTask(Masked, Task):
                  point: Sequence[float] | None = None, target: Sequence[float] | None = None,
                  gain: float | Sequence[float] = 5.0, axes: Axes = "world",
                  mask: Sequence[bool] | None = None,
-                 axis_weights: float | Sequence[float] = 1.0, name: str = "position") -> None:
+                 axis_weights: float | Sequence[float] = 1.0, name: str = "position",
+                 max_error: float = MAX_ERROR) -> None:
         self.name = name
+        self.max_error = check_max_error(max_error)
         self._init_frame(robot, frame, axes)
         self.point = None if point is None else np.asarray(point, dtype=float)
         self._init_rows(gain, mask, axis_weights)
@@ -73,7 +75,10 @@ class PositionTask(Masked, Task):
     def set_target(self, position: Sequence[float], velocity: Sequence[float] | None = None
                    ) -> None:
         """Target position (world, m) and its velocity (m/s, default 0)."""
-        self.target = np.array(position, dtype=float)
+        target = finite_input(self.name, "the target position", position, (3,))
+        if velocity is not None:
+            velocity = finite_input(self.name, "the target velocity", velocity, (3,))
+        self.target = target
         self.target_velocity[:] = 0.0 if velocity is None else velocity
 
     def current(self, robot: RobotModel) -> np.ndarray:

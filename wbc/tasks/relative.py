@@ -22,7 +22,7 @@ import pinocchio as pin
 from wbc.config.task import MaskedTaskConfig
 from wbc.errors import ConfigError
 from wbc.robot.model import LOCAL, RobotModel
-from wbc.tasks.base import Masked, Task
+from wbc.tasks.base import Masked, Task, finite_input
 from wbc.tasks.registry import register_task
 
 
@@ -71,7 +71,9 @@ class RelativePoseTask(Masked, Task):
 
     def set_target(self, pose: pin.SE3) -> None:
         """``frame``'s target pose in ``root``."""
-        self.target = pin.SE3(pose)
+        target = pin.SE3(pose)
+        finite_input(self.name, "the target pose", target.homogeneous, (4, 4))
+        self.target = target
 
     def relative_pose(self, robot: RobotModel) -> pin.SE3:
         """``T = oMr^-1 oMf`` at the last ``robot.update``."""

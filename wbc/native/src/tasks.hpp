@@ -95,6 +95,8 @@ class PoseTask : public Task {
     offset_.refresh(py::object(task_.attr(s_offset)), 3, "PoseTask.offset");
     velocity_.refresh(py::object(task_.attr(s_vel)), 6, "PoseTask.target_velocity");
     gain_.refresh(py::object(task_.attr(s_gain)), 6, "PoseTask.gain");
+    static py::handle s_max = intern("max_error");
+    max_error_ = task_.attr(s_max).cast<double>();
     py::object rw = task_.attr(s_rw);
     if (rw.is_none()) {
       rw_.data = nullptr;
@@ -127,7 +129,10 @@ class PoseTask : public Task {
     t.J6.setZero(6, t.nv);
     pinocchio::getFrameJacobian(*t.model, *t.data, frame_id_, pinocchio::LOCAL, t.J6);
     A.noalias() = Jl * t.J6;
-    const Vec6 e = pinocchio::log6(Mi).toVector();
+    Vec6 e = pinocchio::log6(Mi).toVector();
+    // wbc.tasks.base.saturate: the linear part's norm at most max_error (m)
+    const double en = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    if (en > max_error_) e.head<3>() *= max_error_ / en;
     b.resize(6);
     for (int i = 0; i < 6; ++i) b[i] = gain[i] * e[i];
     b *= -1.0;
@@ -156,6 +161,7 @@ class PoseTask : public Task {
   SE3 own_target_ = SE3::Identity();
   Vec6 own_velocity_ = Vec6::Zero();
   Held offset_, velocity_, gain_, rw_;
+  double max_error_ = kInf;
 };
 
 // --------------------------------------------------------------- posture
