@@ -28,7 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from wbc.perception.shape import Shape, shape_distances
-from wbc.robot.capsules import ClosestPair, segment_point_distances
+from wbc.robot.capsules import ClosestPair, finite_points, segment_point_distances
 
 PER = ("link", "capsule", "link_cluster")
 
@@ -46,11 +46,20 @@ def closest_pairs(links: list[str], frame_ids: np.ndarray, A: np.ndarray, B: np.
 
     ``labels`` (N,) cluster of each point (needed for ``per="link_cluster"``).
     ``d``, ``t`` (C, N): precomputed :func:`segment_point_distances` (the self
-    filter has them), else computed here.
+    filter has them), else computed here.  Without them, points with a
+    non-finite coordinate (a depth camera's no-return pixels) are dropped and
+    logged (:func:`wbc.robot.capsules.finite_points`); with them, the caller
+    filtered the points.
     """
     if per not in PER:
         raise ValueError(f"per must be one of {PER}, got {per!r}")
     P = np.asarray(points, dtype=float).reshape(-1, 3)
+    if d is None or t is None:   # non-finite points (no-return pixels) dropped
+        good, dropped = finite_points(P)
+        if dropped:
+            if labels is not None:
+                labels = np.asarray(labels)[np.isfinite(P).all(axis=1)]
+            P = good
     shapes = [s for s in shapes if s.kind != "none"]
     C = len(links)
     N = len(P)

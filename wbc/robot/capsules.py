@@ -11,11 +11,14 @@ inside a capsule (penetration depth).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+
+log = logging.getLogger("wbc.robot.capsules")
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -77,6 +80,8 @@ class CapsuleModel:
         self.data = data              # pinocchio data whose oMf place the capsules
         self.links = links            # link name of each capsule
         self.frame_ids = frame_ids    # (C,) pinocchio frame of each capsule
+        #: obstacle points with a non-finite coordinate dropped by the last closest_pairs
+        self.dropped_points = 0
         self.a_local = a_local        # (C, 3) in the link frame
         self.b_local = b_local
         self.radius = radius          # (C,)
@@ -123,8 +128,11 @@ class CapsuleModel:
 
         Only pairs with ``L < max_distance`` are returned, nearest first.
         ``points`` is (N, 3) in the world frame (m); N = 0 gives no pair.
+        Points with a non-finite coordinate (a depth camera's no-return pixels)
+        are dropped, counted in :attr:`dropped_points` and logged
+        (:func:`finite_points`); the finite ones give the pairs.
         """
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pts, self.dropped_points = finite_points(np.asarray(points, dtype=float).reshape(-1, 3))
         if len(pts) == 0 or len(self) == 0:
             return []
         A, B = self.world_segments()
@@ -155,6 +163,30 @@ class CapsuleModel:
             out.append(ClosestPair(self.links[c], int(self.frame_ids[c]), p_r, p_obj.copy(),
                                    float(dc[c]), -u))
         return out
+
+
+_warned_nonfinite = False
+
+
+def finite_points(P: np.ndarray) -> tuple[np.ndarray, int]:
+    """The rows of ``P`` (N, 3; m) whose coordinates are all finite, and how
+    many were dropped.
+
+    Obstacle points are sensor data: a depth camera's no-return pixels come
+    as NaN or inf, and one of them among good points used to break the
+    nearest-point search (an ``IndexError``).  They are dropped, not an error
+    (the rest of the cloud is still the obstacle); a warning is logged the
+    first time in a process, then at debug level (every frame may have some)."""
+    global _warned_nonfinite
+    if P.size == 0 or np.isfinite(P.sum(axis=1)).all():   # (the common case: no copy)
+        return P, 0
+    good = np.isfinite(P).all(axis=1)
+    n = int(len(P) - good.sum())
+    log.log(logging.DEBUG if _warned_nonfinite else logging.WARNING,
+            "closest pairs: dropped %d of %d obstacle points with a non-finite coordinate "
+            "(no-return pixels)", n, len(P))
+    _warned_nonfinite = True
+    return P[good], n
 
 
 def segment_point_distances(A: np.ndarray, B: np.ndarray, radius: np.ndarray,

@@ -301,6 +301,7 @@ class Engine {
   double beta() const { return tick_.beta; }
   const std::vector<std::string> &warnings() const { return warnings_; }
   long last_iterations() const { return solver_.backend->last_iterations; }
+  long dropped_points() const { return dropped_points_; }
   std::vector<std::pair<int, std::string>> skipped() const { return solver_.skipped; }
   // the last tick's steps (us): kinematics, beta + limits, task rows, levels
   std::array<double, 4> timings() const { return timings_; }
@@ -442,7 +443,15 @@ class Engine {
                                   double max_distance) const {
     std::vector<Pair> out;
     const long C = static_cast<long>(cap_frame_.size()), N = P.rows();
-    if (N == 0 || C == 0) return out;
+    // CapsuleModel.closest_pairs: non-finite points are dropped (and counted)
+    finite_.assign(N, 1);
+    long good = 0;
+    for (long j = 0; j < N; ++j) {
+      finite_[j] = std::isfinite(P(j, 0)) && std::isfinite(P(j, 1)) && std::isfinite(P(j, 2));
+      good += finite_[j];
+    }
+    dropped_points_ = N - good;
+    if (good == 0 || C == 0) return out;
     std::vector<Vec3> A(C), B(C);
     std::vector<double> dc(C), tc(C);
     std::vector<long> jc(C);
@@ -455,16 +464,19 @@ class Engine {
       const double inv = denom > 1e-18 ? 1.0 / denom : 0.0;
       double best = kInf, bt = 0.0;
       long bj = 0;
+      bool seen = false;
       for (long j = 0; j < N; ++j) {
+        if (!finite_[j]) continue;  // (a depth camera's no-return pixel: dropped)
         const Vec3 ap(P(j, 0) - A[c][0], P(j, 1) - A[c][1], P(j, 2) - A[c][2]);
         double t = (ap[0] * AB[0] + ap[1] * AB[1] + ap[2] * AB[2]) * inv;
         t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
         const Vec3 e = ap - t * AB;
         const double d = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) - cap_r_[c];
-        if (d < best || j == 0) {
+        if (d < best || !seen) {
           best = d;
           bt = t;
           bj = j;
+          seen = true;
         }
       }
       dc[c] = best;
@@ -679,6 +691,8 @@ class Engine {
   Mat cap_a_, cap_b_;
   Vec cap_r_;
   int n_links_ = 0;
+  mutable std::vector<char> finite_;  // closest_pairs: which points are finite
+  mutable long dropped_points_ = 0;   // and how many were not (last call)
   // per tick
   Constraints cons_;
   Vec lo_, hi_;
@@ -956,6 +970,7 @@ PYBIND11_MODULE(_wbc_native, m) {
       .def_property_readonly("beta", &Engine::beta)
       .def_property_readonly("warnings", &Engine::warnings)
       .def_property_readonly("last_iterations", &Engine::last_iterations)
+      .def_property_readonly("dropped_points", &Engine::dropped_points)
       .def_property_readonly("skipped", &Engine::skipped)
       .def_property_readonly("timings", &Engine::timings)
       .def("set_profile", &Engine::set_profile)
