@@ -211,7 +211,9 @@ class Hierarchy {
           g.noalias() -= Aw * (p->b - p->A * x);
           AZs.push_back(std::move(AZ));
         }
-        damp(H, AZs, parts);
+        Bp_.clear();
+        for (const Mat &AZ : AZs) Bp_.push_back(&AZ);
+        damp(H, Bp_, parts);
         if (reused) {
           N = null_space(stack_rows(AZs), rank_tol);
           haveN = true;
@@ -333,7 +335,7 @@ class Hierarchy {
   // HierarchicalSolver._damp: H += sum lambda_i^2 v_i v_i^T over the near-singular
   // directions of the level's weighted rows [w^1/2 B] (B[i]: parts[i]'s rows in
   // the level's variables); H = eps I + M^T M so far
-  void damp(Mat &H, const std::vector<Mat> &B, const std::vector<const Part *> &parts) {
+  void damp(Mat &H, const std::vector<const Mat *> &B, const std::vector<const Part *> &parts) {
     const double s0 = damp_s0, lmax = damp_lmax;
     if (!(s0 > 0 && lmax > 0)) return;
     const long m = H.rows();
@@ -341,7 +343,7 @@ class Hierarchy {
       double sig2 = 0.0;
       for (size_t k = 0; k < B.size(); ++k) {
         const Part &p = *parts[k];
-        const auto c = B[k].col(0);
+        const auto c = B[k]->col(0);
         double t = 0.0;  // (numpy: np.sum(w * (a * a)) per part)
         for (Eigen::Index i = 0; i < c.size(); ++i)
           t += (p.per_row ? p.wrow[i] : p.w) * (c[i] * c[i]);
@@ -352,22 +354,22 @@ class Hierarchy {
       return;
     }
     long rows = 0;
-    for (const Mat &b : B) rows += b.rows();
+    for (const Mat *b : B) rows += b->rows();
     if (rows >= m) {  // every sigma^2 >= s0^2 (the common case) when H - (eps + s0^2) I is PD
-      Mat T = H;
-      T.diagonal().array() -= eps + s0 * s0;
-      llt_.compute(T);
+      T_ = H;         // (workspace: no allocation tick to tick)
+      T_.diagonal().array() -= eps + s0 * s0;
+      llt_.compute(T_);
       if (llt_.info() == Eigen::Success) return;
     }
     Mat M(rows, m);
     long r = 0;
     for (size_t k = 0; k < B.size(); ++k) {
       const Part &p = *parts[k];
-      const long nr = B[k].rows();
+      const long nr = B[k]->rows();
       if (p.per_row)
-        M.middleRows(r, nr) = p.wrow.cwiseSqrt().asDiagonal() * B[k];
+        M.middleRows(r, nr) = p.wrow.cwiseSqrt().asDiagonal() * *B[k];
       else
-        M.middleRows(r, nr) = std::sqrt(p.w) * B[k];
+        M.middleRows(r, nr) = std::sqrt(p.w) * *B[k];
       r += nr;
     }
     const SVDResult d = svd_full(M);
@@ -438,10 +440,9 @@ class Hierarchy {
     if (svd_tried) {  // (the closed form's point was outside: the same damping in the QP)
       if (f->svd) add_damping(H, std::sqrt(p0.w) * f->d.s, f->d.V, f->r, damp_s0, damp_lmax);
     } else {
-      std::vector<Mat> &B = B_;
-      B.clear();
-      for (const Part *pp : parts) B.push_back(pp->A);
-      damp(H, B, parts);
+      Bp_.clear();
+      for (const Part *pp : parts) Bp_.push_back(&pp->A);
+      damp(H, Bp_, parts);
     }
     if (reused) {
       if (!haveN) {
@@ -464,7 +465,8 @@ class Hierarchy {
 
   Mat R_, H0_;
   Vec g0_;
-  std::vector<Mat> B_;
+  std::vector<const Mat *> Bp_;
+  Mat T_;
   Eigen::LLT<Mat> llt_;
 };
 
