@@ -9,6 +9,8 @@ near-singular damping off (the old behaviour) and on (the defaults).
    repulsion row ``n^T J_o N`` under the 6-D EE task).
 2. ``tasks/basic.yaml`` at the elbow singularity: the elbow (``right_e1``)
    straight, the EE target 5 cm further out along the arm (unreachable).
+3. The same with the EE task alone in its level (basic.yaml's light posture
+   on every joint is itself a Tikhonov term, λ² = 1e-3).
 
 Perfect tracking (A30): ``q_{k+1} = q_k + q'_k dt``; 3 s at 100 Hz.  A third
 row per case adds a joint acceleration limit (4 rad/s^2, ``tasks/carry.yaml``'s
@@ -25,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.qp.hierarchy import DAMPING_MAX, DAMPING_THRESHOLD
-from wbc.stack import load_stack
+from wbc.stack import Stack, load_stack
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -85,8 +87,11 @@ def avoid_case(engine: str, s0: float, lmax: float, reach: float = 1.0,
     return _run(stack, q, target, obstacle, 300)
 
 
-def basic_case(engine: str, s0: float, lmax: float, a_max: float | None = None) -> tuple:
+def basic_case(engine: str, s0: float, lmax: float, a_max: float | None = None,
+               posture: bool = True) -> tuple:
     stack = _load("basic.yaml", a_max)
+    if not posture:   # the EE task alone in its level (no light posture: no Tikhonov term)
+        stack = Stack(stack.robot, [[stack.pose]], stack.limits, dt=stack.dt)
     stack.solver.damping_threshold, stack.solver.damping_max = s0, lmax
     stack.use_engine(engine)
     robot = stack.robot
@@ -107,8 +112,12 @@ def main() -> None:
     print(f"engine {a.engine}; damping sigma_0 = {DAMPING_THRESHOLD}, lambda_max = {DAMPING_MAX}")
     print(f"{'case':<50} {'max|qd| rad/s':>14} {'max|dqd|/tick':>14} {'flips':>6} "
           f"{'first jump s':>12}")
+    def pose_only(*args, **kw):
+        return basic_case(*args, posture=False, **kw)
+
     for name, case in (("avoid.yaml reach + elbow", avoid_case),
-                       ("basic.yaml elbow straight", basic_case)):
+                       ("basic.yaml elbow straight", basic_case),
+                       ("basic.yaml, pose task alone", pose_only)):
         for label, s0, lm, am in (("before (off)", 0.0, 0.0, None),
                                   ("after", DAMPING_THRESHOLD, DAMPING_MAX, None),
                                   ("after + a_max 4 rad/s^2", DAMPING_THRESHOLD, DAMPING_MAX,

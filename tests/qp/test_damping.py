@@ -155,3 +155,17 @@ def test_the_stack_yaml_sets_them_for_both_engines(tmp_path):
         p.write_text(base + f"  damping_threshold: {bad}\n")
         with pytest.raises(ConfigError, match="damping_threshold"):
             load_stack(p)
+
+
+def test_a_light_regulariser_in_a_soft_level_is_not_taken_for_a_singularity():
+    """placo's soft level: a 6 x 7 task and a posture of weight 1e-6 on every
+    joint.  Weighted, the posture's directions have σ = 1e-3 < σ_0; the
+    damping reads the rows unweighted (the identity: σ >= 1), so the level's
+    answer is the plain weighted least squares."""
+    rng = np.random.default_rng(12)
+    J, b = rng.normal(size=(6, 7)), rng.normal(size=6)
+    r = rng.normal(size=7)
+    lv = [Level(parts=[(J, b, 1.0, None), (np.eye(7), r, 1e-6, np.eye(7))])]
+    x = HierarchicalSolver(7).solve(lv, FREE)
+    H = J.T @ J + 1e-6 * np.eye(7) + 1e-10 * np.eye(7)
+    np.testing.assert_allclose(x, np.linalg.solve(H, J.T @ b + 1e-6 * r), atol=1e-9)

@@ -123,7 +123,7 @@ class SolverConfig(Strict):
     ``damping_threshold`` (``σ_0``) and ``damping_max`` (``λ_max``): the
     damped least squares of a level's near-singular directions
     (:mod:`wbc.qp.hierarchy`, "Near-singular directions": every singular value
-    ``σ < σ_0`` of a level's projected, weighted rows gets
+    ``σ < σ_0`` of a level's projected rows (unweighted) gets
     ``λ² = λ_max² (1 - (σ/σ_0)²)`` along its own direction); row units per
     rad/s (m/rad for position rows), finite, >= 0, 0 turns it off."""
 

@@ -53,16 +53,19 @@ Near-singular directions (singularity-robust damped least squares; Nakamura
 it fixes can still be nearly singular: a repulsion row ``n^T J_o Z`` of norm
 0.005 m/rad under the EE task passes it, and its exact least-squares answer
 ``z = b / σ`` is 200 times the row's speed, flipping sign as ``σ`` passes
-through zero.  So each level's *projected, weighted* rows ``M = W^1/2 A Z``
-(``Z`` the null space of the levels above; the level's own rows on the first
-level) are damped where they are near-singular: with ``M = U diag(σ) V^T``,
-every singular value ``σ_i < σ_0`` (``damping_threshold``) of the directions
-the level fixes gets the Tikhonov term ``λ_i² = λ_max² (1 - (σ_i/σ_0)²)``
+through zero.  So each level's *projected* rows ``M = A Z`` (``Z`` the null
+space of the levels above; the level's own rows on the first level; its
+tasks' rows stacked, unweighted: the geometry decides, not the weights) are
+damped where they are near-singular: with ``M = U diag(σ) V^T``, every
+singular value ``σ_i < σ_0`` (``damping_threshold``) of the directions the
+level fixes gets the Tikhonov term ``λ_i² = λ_max² (1 - (σ_i/σ_0)²)``
 (``λ_max`` = ``damping_max``) along its own direction ``v_i`` only: the
-level's Hessian gains ``Σ λ_i² v_i v_i^T``, so the unconstrained level gives
-``z = V diag(σ/(σ² + λ²)) U^T b``, the damped least squares of the
-near-singular directions, and exactly the undamped (A26-A28) answer where
-every ``σ_i >= σ_0``.  The damping is restricted to the near-singular
+level's Hessian gains ``Σ λ_i² v_i v_i^T``, so an unconstrained level of
+weight 1 gives ``z = V diag(σ/(σ² + λ²)) U^T b``, the damped least squares of
+the near-singular directions (a task of weight ``w`` alone: ``λ²/w``), and
+exactly the undamped (A26-A28) answer where every ``σ_i >= σ_0``.  Unweighted,
+so a light task in a soft level (a posture of weight 1e-6 as a regulariser,
+placo's way) is not mistaken for a singular one.  The damping is restricted to the near-singular
 directions, not added to the whole level (``λ² I``), so that a level that is
 singular in one direction (the elbow's, or a repulsion row along an axis it
 cannot move) keeps its well-conditioned directions exact (strict priority is
@@ -70,9 +73,8 @@ not traded there) and the closed forms of the tests stay exact away from a
 singularity.  The gain ``σ/(σ² + λ²)`` is continuous in ``σ``, equal to
 ``1/σ_0`` at ``σ_0``, at most ``1/σ_0`` for ``λ_max >= σ_0/√2``, and
 ``σ/λ_max²`` near 0: the command stays bounded and turns smoothly where a row
-changes sign.  Units: ``σ`` of a row in its own units per rad/s, times the
-square root of its weight (m/rad for the EE position and the repulsion, 1
-for orientation and posture rows).  Defaults ``σ_0 = 0.05``, ``λ_max = 0.1``
+changes sign.  Units: ``σ`` of a row in its own units per rad/s (m/rad for
+the EE position and the repulsion, 1 for orientation and posture rows).  Defaults ``σ_0 = 0.05``, ``λ_max = 0.1``
 (``solver: {damping_threshold: ..., damping_max: ...}`` in a stack YAML;
 0 turns it off).  The null-space basis handed to the levels below is the
 exact one (the damped direction is this level's, not theirs).
@@ -280,32 +282,34 @@ class HierarchicalSolver:
             self.info.skipped.append((k, str(exc)))
             return np.zeros(m)
 
-    def _damp(self, H: np.ndarray, blocks: list[tuple[np.ndarray, float | np.ndarray]]) -> None:
-        """Add ``Σ λ_i² v_i v_i^T`` to ``H`` in place over the near-singular
-        directions of a level's weighted rows ``M = [w^1/2 A]`` (``blocks``: each
-        ``(A, w)`` in the level's own variables; module docstring,
-        "Near-singular directions").  ``H`` is the level's Hessian
-        ``ε I + M^T M`` so far."""
+    def _damp(self, H: np.ndarray, blocks: list[tuple[np.ndarray, np.ndarray | None]]
+              ) -> None:
+        """Add ``Σ λ_i² v_i v_i^T`` to ``H`` (the level's Hessian so far) in place
+        over the near-singular directions of the level's rows ``M = [A]``,
+        unweighted (``blocks``: each ``(A, G)`` in the level's own variables,
+        ``G = A^T A`` when the caller has it; module docstring, "Near-singular
+        directions")."""
         s0, lmax = self.damping_threshold, self.damping_max
         if not (s0 > 0 and lmax > 0):
             return
         m = H.shape[0]
-        if m == 1:   # one free direction: σ is the weighted column's norm
+        if m == 1:   # one free direction: σ is the column's norm
             sig2 = 0.0
-            for A, w in blocks:
-                sig2 += float(np.sum(w * (A[:, 0] * A[:, 0])))
+            for A, _ in blocks:
+                sig2 += float(np.sum(A[:, 0] * A[:, 0]))
             sig = math.sqrt(sig2)
             if 0.0 < sig < s0:
                 H[0, 0] += lmax * lmax * (1.0 - sig2 / (s0 * s0))
             return
         rows = sum(A.shape[0] for A, _ in blocks)
-        if rows >= m:   # every σ² >= σ_0² (the common case) when H - (ε + σ_0²) I is PD
-            _, info = _dpotrf(H - (self.regularization + s0 * s0) * np.eye(m))
+        if rows >= m:   # every σ² >= σ_0² (the common case) when M^T M - σ_0² I is PD
+            T = -(s0 * s0) * np.eye(m)
+            for A, G in blocks:
+                T += A.T @ A if G is None else G
+            _, info = _dpotrf(T)
             if info == 0:
                 return
-        M = np.vstack([A * (np.sqrt(w)[:, None] if np.ndim(w) else math.sqrt(w))
-                       for A, w in blocks])
-        _, s, Vt = _svd(M)
+        _, s, Vt = _svd(blocks[0][0] if len(blocks) == 1 else np.vstack([A for A, _ in blocks]))
         r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
         _add_damping(H, s, Vt, r, s0, lmax)
 
@@ -342,7 +346,7 @@ class HierarchicalSolver:
             U, s, Vt = lev.svd if lev.svd is not None else _svd(A0)
             r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
             N = Vt[r:].T
-            lam2 = _lambda2(math.sqrt(w0) * s[:r], self.damping_threshold, self.damping_max)
+            lam2 = _lambda2(s[:r], self.damping_threshold, self.damping_max)
             c = eps / w0 if lam2 is None else (eps + lam2) / w0
             x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + c)))
             if bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
@@ -367,10 +371,9 @@ class HierarchicalSolver:
                 g -= Aw @ b
         if svd_tried:    # (the SVD's point was outside: the same damping in the QP)
             if lam2 is not None:
-                _add_damping(H, math.sqrt(w0) * s, Vt, r, self.damping_threshold,
-                             self.damping_max)
+                _add_damping(H, s, Vt, r, self.damping_threshold, self.damping_max)
         else:
-            self._damp(H, [(A, w) for A, _, w, _ in parts])
+            self._damp(H, [(A, G) for A, _, _, G in parts])
         if reused:
             if N is None:
                 N = null_space(parts[0][0] if len(parts) == 1 else np.vstack([p[0] for p in parts]),
@@ -428,7 +431,7 @@ class HierarchicalSolver:
                     H += Aw @ AZ
                     g -= Aw @ (b - A @ x)
                     AZs.append(AZ)
-                self._damp(H, [(AZ, p[2]) for AZ, p in zip(AZs, parts, strict=True)])
+                self._damp(H, [(AZ, None) for AZ in AZs])
                 N = None
                 if reused:
                     N = null_space(AZs[0] if len(AZs) == 1 else np.vstack(AZs), self.rank_tol)

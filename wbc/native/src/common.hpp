@@ -172,8 +172,8 @@ inline void add_damping(Mat &H, const Vec &sig, const Mat &V, int r, double s0, 
 
 // argmin w |A x - b|^2 + eps |x|^2 + sum_i lambda_i^2 (v_i^T x)^2 on the
 // factorisation; the lambda_i^2 (wbc.qp.hierarchy, "Near-singular directions") of
-// the weighted singular values sqrt(w) sigma_i below s0 (the QR form only when
-// none is: see first_level)
+// the singular values sigma_i below s0 (the QR form only when none is: see
+// first_level)
 inline Vec wide_least_squares(const WideFactor &f, const Vec &b, double eps, double w,
                               double s0, double lmax) {
   const double c = eps / w;
@@ -184,7 +184,7 @@ inline Vec wide_least_squares(const WideFactor &f, const Vec &b, double eps, dou
   }
   const int r = f.r;
   Vec lam2;
-  const bool damped = lambda2(std::sqrt(w) * f.d.s.head(r), s0, lmax, lam2);
+  const bool damped = lambda2(f.d.s.head(r), s0, lmax, lam2);
   Vec y = f.d.U.leftCols(r).transpose() * b;
   for (int i = 0; i < r; ++i) {
     const double ci = damped ? (eps + lam2[i]) / w : c;

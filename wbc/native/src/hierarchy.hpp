@@ -212,8 +212,9 @@ class Hierarchy {
           AZs.push_back(std::move(AZ));
         }
         Bp_.clear();
+        Gp_.assign(AZs.size(), nullptr);
         for (const Mat &AZ : AZs) Bp_.push_back(&AZ);
-        damp(H, Bp_, parts);
+        damp(H, Bp_, Gp_);
         if (reused) {
           N = null_space(stack_rows(AZs), rank_tol);
           haveN = true;
@@ -333,20 +334,18 @@ class Hierarchy {
   }
 
   // HierarchicalSolver._damp: H += sum lambda_i^2 v_i v_i^T over the near-singular
-  // directions of the level's weighted rows [w^1/2 B] (B[i]: parts[i]'s rows in
-  // the level's variables); H = eps I + M^T M so far
-  void damp(Mat &H, const std::vector<const Mat *> &B, const std::vector<const Part *> &parts) {
+  // directions of the level's rows [B], unweighted (B[i]: parts[i]'s rows in the
+  // level's variables; G[i]: B[i]^T B[i] when constant, else null)
+  void damp(Mat &H, const std::vector<const Mat *> &B, const std::vector<const Mat *> &G) {
     const double s0 = damp_s0, lmax = damp_lmax;
     if (!(s0 > 0 && lmax > 0)) return;
     const long m = H.rows();
-    if (m == 1) {  // one free direction: sigma is the weighted column's norm
+    if (m == 1) {  // one free direction: sigma is the column's norm
       double sig2 = 0.0;
       for (size_t k = 0; k < B.size(); ++k) {
-        const Part &p = *parts[k];
         const auto c = B[k]->col(0);
-        double t = 0.0;  // (numpy: np.sum(w * (a * a)) per part)
-        for (Eigen::Index i = 0; i < c.size(); ++i)
-          t += (p.per_row ? p.wrow[i] : p.w) * (c[i] * c[i]);
+        double t = 0.0;  // (numpy: np.sum(a * a) per part)
+        for (Eigen::Index i = 0; i < c.size(); ++i) t += c[i] * c[i];
         sig2 += t;
       }
       const double sig = std::sqrt(sig2);
@@ -355,22 +354,21 @@ class Hierarchy {
     }
     long rows = 0;
     for (const Mat *b : B) rows += b->rows();
-    if (rows >= m) {  // every sigma^2 >= s0^2 (the common case) when H - (eps + s0^2) I is PD
-      T_ = H;         // (workspace: no allocation tick to tick)
-      T_.diagonal().array() -= eps + s0 * s0;
+    if (rows >= m) {  // every sigma^2 >= s0^2 (the common case) when M^T M - s0^2 I is PD
+      T_.setIdentity(m, m);  // (workspace: no allocation tick to tick)
+      T_ *= -(s0 * s0);
+      for (size_t k = 0; k < B.size(); ++k) {
+        if (G[k]) T_ += *G[k];
+        else T_.noalias() += B[k]->transpose() * *B[k];
+      }
       llt_.compute(T_);
       if (llt_.info() == Eigen::Success) return;
     }
     Mat M(rows, m);
     long r = 0;
     for (size_t k = 0; k < B.size(); ++k) {
-      const Part &p = *parts[k];
-      const long nr = B[k]->rows();
-      if (p.per_row)
-        M.middleRows(r, nr) = p.wrow.cwiseSqrt().asDiagonal() * *B[k];
-      else
-        M.middleRows(r, nr) = std::sqrt(p.w) * *B[k];
-      r += nr;
+      M.middleRows(r, B[k]->rows()) = *B[k];
+      r += B[k]->rows();
     }
     const SVDResult d = svd_full(M);
     add_damping(H, d.s, d.V, rel_rank(d.s, rank_tol), s0, lmax);
@@ -399,7 +397,7 @@ class Hierarchy {
       f = given ? given : &own;
       // the QR form proves every singular value far from singular, or the SVD
       // (the reference's) gives the near-singular damping
-      if (!f->svd && damp_s0 > 0 && damp_lmax > 0 && !(std::sqrt(p0.w) * f->smin_lb >= damp_s0)) {
+      if (!f->svd && damp_s0 > 0 && damp_lmax > 0 && !(f->smin_lb >= damp_s0)) {
         own = factor_wide_svd(p0.A, rank_tol);
         f = &own;
       }
@@ -438,11 +436,15 @@ class Hierarchy {
       }
     }
     if (svd_tried) {  // (the closed form's point was outside: the same damping in the QP)
-      if (f->svd) add_damping(H, std::sqrt(p0.w) * f->d.s, f->d.V, f->r, damp_s0, damp_lmax);
+      if (f->svd) add_damping(H, f->d.s, f->d.V, f->r, damp_s0, damp_lmax);
     } else {
       Bp_.clear();
-      for (const Part *pp : parts) Bp_.push_back(&pp->A);
-      damp(H, Bp_, parts);
+      Gp_.clear();
+      for (const Part *pp : parts) {
+        Bp_.push_back(&pp->A);
+        Gp_.push_back(pp->G);
+      }
+      damp(H, Bp_, Gp_);
     }
     if (reused) {
       if (!haveN) {
@@ -465,7 +467,7 @@ class Hierarchy {
 
   Mat R_, H0_;
   Vec g0_;
-  std::vector<const Mat *> Bp_;
+  std::vector<const Mat *> Bp_, Gp_;
   Mat T_;
   Eigen::LLT<Mat> llt_;
 };
