@@ -74,9 +74,9 @@ singularity.  The gain ``σ/(σ² + λ²)`` is continuous in ``σ``, equal to
 ``1/σ_0`` at ``σ_0``, at most ``1/σ_0`` for ``λ_max >= σ_0/√2``, and
 ``σ/λ_max²`` near 0: the command stays bounded and turns smoothly where a row
 changes sign.  Units: ``σ`` of a row in its own units per rad/s (m/rad for
-the EE position and the repulsion, 1 for orientation and posture rows).  Defaults ``σ_0 = 0.05``, ``λ_max = 0.1``
-(``solver: {damping_threshold: ..., damping_max: ...}`` in a stack YAML;
-0 turns it off).  The null-space basis handed to the levels below is the
+the EE position and the repulsion, 1 for orientation and posture rows).
+Defaults ``σ_0 = 0.05``, ``λ_max = 0.1`` (``solver: {damping_threshold: ...,
+damping_max: ...}`` in a stack YAML; 0 turns it off).  The null-space basis handed to the levels below is the
 exact one (the damped direction is this level's, not theirs).
 
 Where a level's QP runs (a bound binds), its free directions ``N`` (the
