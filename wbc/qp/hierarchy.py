@@ -47,41 +47,42 @@ direction with the task's, where it is optimal to ``O(μ / σ²)`` (1e-6 of the
 task's scale).  A level left to ``ε`` (the last, with no minimum-norm stage
 after it) keeps its ``ε`` alone.
 
-Near-singular directions (singularity-robust damped least squares; Nakamura
-& Hanafusa 1986, Maciejewski & Klein 1988, Chiaverini 1997).  The rank test
+Near-singular directions (singularity-robust damped least squares; Nakamura &
+Hanafusa 1986, Maciejewski & Klein 1988, Chiaverini 1997). The rank test
 (``rank_tol``, relative) decides which directions a level fixes; a direction
 it fixes can still be nearly singular: a repulsion row ``n^T J_o Z`` of norm
 0.005 m/rad under the EE task passes it, and its exact least-squares answer
 ``z = b / σ`` is 200 times the row's speed, flipping sign as ``σ`` passes
-through zero.  So each level's *projected* rows ``M = A Z`` (``Z`` the null
-space of the levels above; the level's own rows on the first level; its
-tasks' rows stacked, unweighted: the geometry decides, not the weights) are
-damped where they are near-singular: with ``M = U diag(σ) V^T``, every
-singular value ``σ_i < σ_0`` (``damping_threshold``) of the directions the
-level fixes gets the Tikhonov term ``λ_i² = λ_max² (1 - (σ_i/σ_0)²)``
-(``λ_max`` = ``damping_max``) along its own direction ``v_i`` only: the
-level's Hessian gains ``Σ λ_i² v_i v_i^T``, so an unconstrained level of
-weight 1 gives ``z = V diag(σ/(σ² + λ²)) U^T b``, the damped least squares of
-the near-singular directions (a task of weight ``w`` alone: ``λ²/w``), and
-exactly the undamped (A26-A28) answer where every ``σ_i >= σ_0``.  Unweighted,
-so a light task in a soft level (a posture of weight 1e-6 as a regulariser,
-placo's way) is not mistaken for a singular one.  The damping is restricted to the near-singular
+through zero. So each level's *projected* rows ``M = A Z`` (``Z`` the null
+space of the levels above; the level's own rows on the first level; its tasks'
+rows stacked, unweighted: the geometry decides, not the weights) are damped
+where they are near-singular: with ``M = U diag(σ) V^T``, every singular value
+``σ_i < σ_0`` (``damping_threshold``) of the directions the level fixes gets
+the Tikhonov term ``λ_i² = λ_max² (1 - (σ_i/σ_0)²)`` (``λ_max`` =
+``damping_max``) along its own direction ``v_i`` only: the level's Hessian
+gains ``Σ λ_i² v_i v_i^T``, so an unconstrained level of weight 1 gives ``z =
+V diag(σ/(σ² + λ²)) U^T b``, the damped least squares of the near-singular
+directions (a task of weight ``w`` alone: ``λ²/w``), and exactly the undamped
+(A26-A28) answer where every ``σ_i >= σ_0``. Unweighted, so a light task in a
+soft level (a posture of weight 1e-6 as a regulariser, placo's way) is not
+mistaken for a singular one. The damping is restricted to the near-singular
 directions, not added to the whole level (``λ² I``), so that a level that is
 singular in one direction (the elbow's, or a repulsion row along an axis it
 cannot move) keeps its well-conditioned directions exact (strict priority is
 not traded there) and the closed forms of the tests stay exact away from a
-singularity.  The gain ``σ/(σ² + λ²)`` is continuous in ``σ``, equal to
+singularity. The gain ``σ/(σ² + λ²)`` is continuous in ``σ``, equal to
 ``1/σ_0`` at ``σ_0``, at most ``1/σ_0`` for ``λ_max >= σ_0/√2``, and
 ``σ/λ_max²`` near 0: the command stays bounded and turns smoothly where a row
-changes sign.  Units: ``σ`` of a row in its own units per rad/s (m/rad for
-the EE position and the repulsion, 1 for orientation and posture rows).
-Defaults ``σ_0 = 0.05``, ``λ_max = 0.1`` (``solver: {damping_threshold: ...,
-damping_max: ...}`` in a stack YAML; 0 turns it off).  The null-space basis handed to the levels below is the
-exact one (the damped direction is this level's, not theirs).
+changes sign. Units: ``σ`` of a row in its own units per rad/s (m/rad for the
+EE position and the repulsion, 1 for orientation and posture rows). Defaults
+``σ_0 = 0.05``, ``λ_max = 0.1`` (``solver: {damping_threshold: ...,
+damping_max: ...}`` in a stack YAML; 0 turns it off). The null-space basis
+handed to the levels below is the exact one (the damped direction is this
+level's, not theirs).
 
 Where a level's QP runs (a bound binds), its free directions ``N`` (the
 lower levels', ``σ = 0`` in this level) get the curvature ``max(μ, λ_max²)``
-of "Free directions" below, the damping of ``σ = 0``: a bound that couples
+of "Free directions" above, the damping of ``σ = 0``: a bound that couples
 them with the task makes the active face near-singular (a velocity-saturated
 elbow and the self-motion: the first level then moved 2.5 rad/s along ``N``,
 flipping sign every tick, on a reach toward the workspace edge), and the
