@@ -193,15 +193,26 @@ def _end_live(live, rec, args: argparse.Namespace, interrupted: bool) -> None:
 
 
 # ------------------------------------------------------------- argument types
-def _seconds(text: str) -> float:
-    """A duration argument: a finite number of seconds > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
-    return v
+def _positive(unit: str) -> Callable[[str], float]:
+    """An argument that is a finite number of ``unit`` (seconds, minutes) > 0."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {unit}, got {text!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"must be a finite number of {unit} > 0, "
+                                             f"got {text!r}")
+        return v
+
+    parse.__name__ = unit     # argparse names the type in its "invalid ... value" errors
+    return parse
+
+
+#: a duration argument (s) and the soak's --minutes
+_seconds = _positive("seconds")
+_positive_minutes = _positive("minutes")
 
 
 def _int_at_least(lo: int) -> Callable[[str], int]:
@@ -280,6 +291,8 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("sections", nargs="*", help="sections to run (default: all available)")
     p.add_argument("--json", action="store_true", help="print one JSON object keyed by section")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    p.add_argument("--minutes", type=_positive_minutes, default=None, metavar="N",
+                   help="soak: minutes of carries back to back (default 5)")
 
 
 @command("bench", "run benchmark sections and print their figures",
@@ -288,12 +301,14 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
          "pink and placo), learning (fitting and stepping beside movement_primitives), "
          "world (the simulation's real-time factor), perception (a depth frame to closest "
          "pairs), sweep (wbc sweep's runs per minute on 1 and 2 Ray workers and a 2-node "
-         "loopback cluster). With --json, stdout is one JSON object and the tables go to stderr.")
+         "loopback cluster), soak (carries back to back for --minutes: memory, tick p50/p99 "
+         "and failures over time; run only when named). With --json, stdout is one JSON "
+         "object and the tables go to stderr.")
 @arguments(_bench_args)
 def _cmd_bench(args: argparse.Namespace) -> int:
     from wbc import bench
 
-    names = args.sections or bench.available()
+    names = args.sections or bench.default_sections()
     unknown = [n for n in names if n not in bench.SECTIONS]
     if unknown:
         raise WbcError(f"unknown bench section(s) {unknown}; known: {sorted(bench.SECTIONS)}")
@@ -301,17 +316,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if missing:
         raise WbcError(f"bench section(s) {missing} are not built yet; "
                        f"available: {bench.available()}")
+    if args.minutes is not None and "soak" not in names:
+        raise WbcError(f"--minutes {args.minutes:g} is the soak's; add the section: "
+                       f"wbc bench soak --minutes {args.minutes:g}")
     results = {}
     for name in names:
+        opts = {"minutes": args.minutes} if name == "soak" else {}
         if args.json:
             # keep stdout pure JSON: tables go to stderr
             old, sys.stdout = sys.stdout, sys.stderr
             try:
-                results[name] = bench.run_section(name, quick=args.quick)
+                results[name] = bench.run_section(name, quick=args.quick, **opts)
             finally:
                 sys.stdout = old
         else:
-            results[name] = bench.run_section(name, quick=args.quick)
+            results[name] = bench.run_section(name, quick=args.quick, **opts)
     if args.json:
         print(json.dumps(results, indent=2))
     return EXIT_OK
@@ -331,8 +350,9 @@ def _partner_list(spec: str) -> list[int]:
 def _experiment_args(p: argparse.ArgumentParser) -> None:
     from wbc.transport.experiments import EXPERIMENTS
 
-    p.add_argument("name", choices=EXPERIMENTS, help="which experiment: "
-                   + ", ".join(EXPERIMENTS))
+    p.add_argument("name", choices=(*EXPERIMENTS, "faults"), help="which experiment: "
+                   + ", ".join(EXPERIMENTS) + "; or faults: each fault inside the loop, one "
+                   "short carry and a figure each (issue 16)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (metrics.json, figures, the learned model)")
     who = p.add_mutually_exclusive_group()
@@ -345,6 +365,10 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
                    help="scenario YAML (default: scenarios/default.yaml)")
     p.add_argument("--perception", action="store_true",
                    help="obstacles from the depth camera instead of the world's ground truth")
+    p.add_argument("--separation", action="store_true",
+                   help="run the separation supervisor (ISO/TS 15066 speed and separation "
+                        "monitoring: slows, then stops the carry when a person comes too near, "
+                        "too fast; docs/transport.md)")
     _force_arg(p)
     _view_args(p)
 
@@ -352,16 +376,23 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
 @command("experiment", "run one of the paper's experiments in the simulated world",
          "wbc experiment force-control --out out/fc\n"
          "wbc experiment obstacle --out out/obstacle --seed 2 --view\n"
-         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html",
+         "wbc experiment obstacle --out out/obs --perception --record out/obs/replay.html\n"
+         "wbc experiment faults --out out/faults",
          "Run one of the paper's experiments in the simulated world: position-only (Fig. "
          "C1a), force-control (C1b), interference (C1c: the partner presses harder, then eases "
          "off), generalize (C3, C4a: new start, goal and a heavier box), obstacle (C4b, A1: a "
          "forearm comes at the elbow). Teaches four demonstrations, learns the Carry stage, "
          "then carries the box with each partner; writes DIR/metrics.json and figures. "
-         "Summarise several with `wbc report`.")
+         "Summarise several with `wbc report`. `faults` runs each fault inside the loop "
+         "(F/T stale, spiking or NaN, camera dropout, the partner letting go, an obstacle "
+         "inside L_min, a servo stuck or lagging) in a short carry: DIR/faults.json and a "
+         "figure each; exit 1 if a command was non-finite or out of limits.")
 @arguments(_experiment_args)
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from wbc.transport.experiments import run_experiment
+
+    if args.name == "faults":
+        return _cmd_faults(args)
 
     def say(msg: str) -> None:
         if _stderr_is_tty():
@@ -377,7 +408,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                       label="wbc experiment"), \
             _seeing(args, args.name, args.scenario) as hook:
         res = run_experiment(args.name, args.out, args.seed, args.scenario, args.perception,
-                             progress=say, hook=hook, partners=args.partners)
+                             progress=say, hook=hook, partners=args.partners,
+                             separation=args.separation)
         w, med = res["worst"], res["median"]
         several = len(res["partners"]) > 1
         print(f"{args.name}: over partners {res['partners']}"
@@ -394,6 +426,41 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if failed:
         print(f"wbc experiment: target failed: the box was {' and '.join(failed)} "
               "(see metrics.json, per partner)", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _cmd_faults(args: argparse.Namespace) -> int:
+    """``wbc experiment faults --out DIR``: wbc.transport.fault_runs."""
+    from wbc.outdir import open_results
+    from wbc.transport.fault_runs import run_faults
+
+    given = [f"--{k}" for k in ("seed", "partners", "scenario") if getattr(args, k) is not None]
+    given += ["--perception"] if args.perception else []
+    given += ["--view"] if getattr(args, "view", None) is not None else []
+    given += ["--record"] if getattr(args, "record", None) else []
+    if given:
+        raise WbcError(f"{', '.join(given)}: not for the fault runs (each is a short carry "
+                       "in the default scenario with partner 1)")
+    with open_results(args.out, _command_line(args), force=args.force,
+                      label="wbc experiment"):
+        res = run_faults(args.out, progress=lambda m: print(f"  {m} ...", file=sys.stderr))
+    bad = []
+    print("faults: each a short carry with the fault injected (default scenario, partner 1)")
+    for name, r in res["faults"].items():
+        c = r["commands"]
+        ok = c["finite"] and c["within_position"] and c["within_velocity"]
+        bad += [] if ok else [name]
+        first = next((m for m in r["messages"]), "no message")
+        end = f"stop at {r['ended_s']:.2f} s" if r["stopped"] else "no stop"
+        print(f"  {name:16s} {end:16s} commands {'ok' if ok else 'OUT OF LIMITS'}; "
+              f"first message: {first}")
+    print(f"  summary: {Path(args.out) / 'faults.json'}")
+    for f in res["figures"]:
+        print(f"  figure:  {f}")
+    if bad:
+        print(f"wbc experiment faults: target failed: a non-finite or out-of-limit command in "
+              f"{', '.join(bad)}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 
