@@ -166,7 +166,16 @@ def test_a_servo_that_does_not_follow_holds_then_stops_naming_the_joint(runs, na
     t = np.array(run.log.t)
     held = t >= t_hold
     q_cmd = np.array(run.log.q_cmd)
-    assert np.ptp(q_cmd[held], axis=0).max() < 1e-12          # held from the detection
+    # held from the detection: the hold decelerates within the carry's joint
+    # acceleration limit (Stack.stop_command; a step to q' = 0 is what the limit
+    # forbids), then stays put
+    dt = t[1] - t[0]
+    v = np.diff(q_cmd[held], axis=0) / dt
+    a_max = np.array([4.0] * 4 + [8.0] * 3)                   # tasks/carry.yaml
+    assert np.all(np.abs(np.diff(v, axis=0)) <= a_max * dt + 1e-9)
+    rest = int(np.ceil(np.abs(v[0]) / (a_max * dt)).max()) + 1
+    assert rest < len(v) - 2
+    assert np.ptp(q_cmd[held][rest + 1:], axis=0).max() < 1e-12
     assert run.log.t[-1] == pytest.approx(t_hold + 0.2 - 0.01, abs=0.011)
     gap = run.series["servo_gap"]
     j = run.joint_names.index(joint)
