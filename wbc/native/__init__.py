@@ -188,7 +188,7 @@ class NativeEngine:
                                     f"{blend.names if blend is not None else None}")
         eng = _ext.Engine(robot.model, robot.data, stack.dt)
         eng.set_solver(solver.regularization, solver.min_norm, solver.rank_tol,
-                       solver.free_curvature)
+                       solver.free_curvature, solver.damping_threshold, solver.damping_max)
         if solver.backend_name == "proxsuite":
             st = solver.backend.settings
             eng.set_proxsuite(float(st.get("eps_abs", 1e-9)), float(st.get("eps_rel", 0.0)),
@@ -333,8 +333,9 @@ class NativeEngine:
         """``len(targets)`` ticks in one call, with perfect tracking (A30):
         at ``q_k`` the stack's pose task gets ``targets[k]`` (world; pin.SE3 or
         4 x 4) and ``velocities[k]`` ([v; ω], world-aligned, m/s and rad/s; none:
-        at rest), the command is :meth:`Stack.step`'s (held at ``q' = 0`` when a
-        tick cannot be solved) and ``q_{k+1} = q_k + q'_k dt``.  No obstacle.
+        at rest), the command is :meth:`Stack.step`'s (its safe stop when a tick
+        cannot be solved: ``q' = 0``, or decelerating within the joint
+        acceleration limit) and ``q_{k+1} = q_k + q'_k dt``.  No obstacle.
         Returns ``q`` (N+1, nv), ``q'`` (N, nv) and ``ok`` (N,).  Afterwards the
         pose task holds the last target and the limits the last command, as
         after the same ticks one by one."""
