@@ -131,3 +131,23 @@ def test_velocity_damper_in_a_stack_stops_the_approach(baxter):
         assert cmd.ok, cmd.message
         q = cmd.q_target
     assert dmin > 0.05 - 0.01   # L_s, up to one tick of linearisation error
+
+
+def test_a_margin_keeps_commands_inside_and_lets_a_joint_in_its_band_stay(baxter):
+    """``margin``: inside the shrunk range the plain bound; in the band between
+    it and the URDF range no motion outwards, but no forced return either (that
+    would be a jump of margin/dt); beyond the URDF range the plain return."""
+    lo, hi = baxter.limits.q_min, baxter.limits.q_max
+    m, dt = 0.02, 0.01
+    lim = JointPositionLimit(baxter, margin=m)
+    ctx = TickContext(dt)
+    q = 0.5 * (lo + hi)
+    q[0], q[1], q[2] = lo[0] + 0.5 * m, hi[1] - 0.25 * m, lo[2] - 0.01   # band, band, beyond
+    baxter.update(q)
+    lb, ub = lim.box(baxter, ctx)
+    assert lb[0] == 0.0 and ub[0] == pytest.approx((hi[0] - m - q[0]) / dt)
+    assert ub[1] == 0.0 and lb[1] == pytest.approx((lo[1] + m - q[1]) / dt)
+    assert lb[2] == pytest.approx((lo[2] - q[2]) / dt) and lb[2] > 0     # back into the URDF range
+    inside = slice(3, None)
+    np.testing.assert_allclose(lb[inside], (lo[inside] + m - q[inside]) / dt)
+    np.testing.assert_allclose(ub[inside], (hi[inside] - m - q[inside]) / dt)

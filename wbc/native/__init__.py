@@ -248,7 +248,9 @@ class NativeEngine:
 
         f = np.asarray
         if type(lim) is JointPositionLimit:
-            return eng.add_position_limit(f(lim.q_min, float), f(lim.q_max, float), in_stack)
+            return eng.add_position_limit(f(lim.q_min, float), f(lim.q_max, float),
+                                          f(lim.q_min_hard, float), f(lim.q_max_hard, float),
+                                          lim.margin > 0.0, in_stack)
         if type(lim) is JointVelocityLimit:
             return eng.add_velocity_limit(f(lim.v_max, float), in_stack)
         if type(lim) is JointAccelerationLimit:

@@ -239,8 +239,9 @@ class Engine {
     if (in_stack) stack_limits_.push_back(id);
     return id;
   }
-  int add_position_limit(Vec q_min, Vec q_max, bool in_stack) {
-    return add_limit(std::make_unique<JointPositionLimit>(q_min, q_max), in_stack);
+  int add_position_limit(Vec q_min, Vec q_max, Vec q_lo, Vec q_hi, bool margin, bool in_stack) {
+    return add_limit(std::make_unique<JointPositionLimit>(q_min, q_max, q_lo, q_hi, margin),
+                     in_stack);
   }
   int add_velocity_limit(Vec v_max, bool in_stack) {
     return add_limit(std::make_unique<JointVelocityLimit>(v_max), in_stack);

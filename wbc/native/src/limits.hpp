@@ -50,10 +50,14 @@ inline void back_at_limit_speed(Vec &lb, Vec &ub, std::vector<char> *bad = nullp
 }
 
 // wbc.limits.joint_position.JointPositionLimit: (q_min - q)/dt <= q' <= (q_max - q)/dt,
-// computed as q_min/dt - q/dt (the reference's rounding), q = q_ref or the measured joints
+// computed as q_min/dt - q/dt (the reference's rounding), q = q_ref or the measured joints;
+// with a margin (q_min, q_max inside the URDF's q_lo, q_hi) a joint in the margin's band
+// may stay or go inwards, not outwards: max((q_lo - q)/dt, min((q_min - q)/dt, 0))
 class JointPositionLimit : public Limit {
  public:
-  JointPositionLimit(Vec q_min, Vec q_max) : q_min(std::move(q_min)), q_max(std::move(q_max)) {}
+  JointPositionLimit(Vec q_min, Vec q_max, Vec q_lo, Vec q_hi, bool margin)
+      : q_min(std::move(q_min)), q_max(std::move(q_max)), q_lo(std::move(q_lo)),
+        q_hi(std::move(q_hi)), margin(margin) {}
   bool box(Tick &t, Vec &lb, Vec &ub) override {
     const Vec &q = t.q_base();
     const double dt = t.dt;
@@ -63,10 +67,15 @@ class JointPositionLimit : public Limit {
       const double qd = q[i] / dt;
       lb[i] = q_min[i] / dt - qd;
       ub[i] = q_max[i] / dt - qd;
+      if (margin) {
+        lb[i] = np_max(q_lo[i] / dt - qd, np_min(lb[i], 0.0));
+        ub[i] = np_min(q_hi[i] / dt - qd, np_max(ub[i], 0.0));
+      }
     }
     return true;
   }
-  Vec q_min, q_max;
+  Vec q_min, q_max, q_lo, q_hi;
+  bool margin;
 };
 
 // wbc.limits.joint_velocity.JointVelocityLimit: |q'| <= scale v_max
