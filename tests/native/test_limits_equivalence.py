@@ -212,3 +212,29 @@ def test_collision_damper_from_points(stack_yaml):
             solved += 1
             assert np.max(np.abs(x_pts - x_pairs)) < 1e-9
     assert solved > 20
+
+
+def test_the_position_margins_band_native_equal_to_python(root):
+    """tasks/carry.yaml's 0.02 rad margin: joints in the band between the URDF
+    range and the shrunk one (and beyond the URDF range), native equal to Python."""
+    from wbc.limits import JointPositionLimit
+
+    a, b = twins(root / "tasks" / "carry.yaml")
+    pos = next(lim for lim in a.limits if type(lim) is JointPositionLimit)
+    assert pos.margin == pytest.approx(0.02)
+    rng = np.random.default_rng(7)
+    d = Diffs()
+    lo, hi = pos.q_min_hard, pos.q_max_hard
+    for _ in range(40):
+        case = random_case(rng, a)
+        k = rng.choice(a.robot.nv, 3, replace=False)
+        case.q[k[0]] = lo[k[0]] + rng.uniform(0.0, 0.02)       # in the band
+        case.q[k[1]] = hi[k[1]] - rng.uniform(0.0, 0.02)
+        case.q[k[2]] = hi[k[2]] + rng.uniform(0.0, 0.01)       # beyond the URDF range
+        for s in (a, b):
+            _acc(s).reset()
+        ca, cb = tick_both(a, b, case, [], cold=True)
+        assert ca.ok and cb.ok
+        d.add(a, ca, cb)
+        assert ca.q_dot[k[0]] >= -1e-12 and ca.q_dot[k[1]] <= 1e-12     # never outwards
+    d.check()
