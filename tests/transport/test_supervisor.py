@@ -175,3 +175,16 @@ def test_the_supervisor_is_a_named_stage_and_off_by_default(carry_setup):
     names = on.pipeline.names
     assert names.index("obstacles") < names.index("separation") < names.index("targets")
     assert on.supervisor.stop_distance == pytest.approx(stack.repulsion.L_min / 2)
+
+
+@pytest.mark.parametrize("field, value", [("reaction_time", float("nan")),
+                                          ("stopping_time", 0.0), ("stop_distance", -0.1),
+                                          ("release_time", float("inf")), ("enabled", "maybe"),
+                                          ("typo", 1)])
+def test_bad_settings_are_named_with_their_value(field, value):
+    from wbc.config.carry import load_carry_config
+    from wbc.errors import ConfigError
+
+    with pytest.raises(ConfigError) as exc:
+        load_carry_config({"separation": {field: value}}, file="carry.yaml")
+    assert exc.value.field == f"separation.{field}" and "carry.yaml" in str(exc.value)
