@@ -4,11 +4,12 @@ A process that runs carries back to back (``wbc bench soak``, a sweep's
 worker, ``wbc experiment --partners 1-64``) builds and frees a MuJoCo world,
 a stack and their logs every carry.  glibc's allocator keeps the freed pages
 of its heap for reuse instead of returning them, and with the carries' mix of
-large (MuJoCo) and small (Python) blocks the heap's top stays pinned: over a
-60-minute soak (2001 carries) the resident memory grew linearly from 268 to
-311 MiB (+16 %) while the live allocations did not (``malloc_trim`` brought it
-back to the start; docs/transport.md "Soak").  :func:`trim_heap` after each
-carry returns those pages.
+large (MuJoCo) and small (Python) blocks the heap's top stays pinned.
+Measured: 300 worlds built and closed in one process (camera off) grew the
+resident memory by 3.95 MiB per 100 worlds, by 2.54 MiB per 100 with
+:func:`trim_heap` after each; a trim at the end brought either down to
+0.48 MiB per 100 (what stays allocated).  So the experiments trim after each
+carry (:func:`wbc.transport.experiments.partner_run`).
 """
 
 from __future__ import annotations

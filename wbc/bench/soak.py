@@ -117,6 +117,44 @@ def _pct(a: np.ndarray, q: float) -> float:
     return float(np.percentile(a, q)) if len(a) else float("nan")
 
 
+class TickStats:
+    """Tick times (µs) as counts on fixed log-spaced bins, 1 µs to 10 s at 0.5 %
+    resolution: percentiles over millions of ticks in a constant 28 kB, so the
+    soak's own bookkeeping does not grow with the carries it watches (keeping
+    every carry's raw times grew its RSS by 16 kB a carry)."""
+
+    EDGES = np.geomspace(1.0, 1e7, 3225)
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(len(self.EDGES) - 1, dtype=np.int64)
+        self.max = float("nan")
+
+    def add(self, us: np.ndarray) -> None:
+        """Count the times ``us`` (µs; clipped into the bins' range)."""
+        if len(us):
+            x = np.clip(us, self.EDGES[0], self.EDGES[-1] * (1 - 1e-12))
+            self.counts += np.histogram(x, self.EDGES)[0]
+            self.max = float(np.nanmax([self.max, float(np.max(us))]))
+
+    def __iadd__(self, other: TickStats) -> TickStats:
+        self.counts += other.counts
+        self.max = float(np.nanmax([self.max, other.max]))
+        return self
+
+    @property
+    def n(self) -> int:
+        return int(self.counts.sum())
+
+    def percentile(self, q: float) -> float:
+        """The ``q``-th percentile (µs): the geometric centre of its bin."""
+        n = self.n
+        if n == 0:
+            return float("nan")
+        k = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * n, side="left"))
+        k = min(k, len(self.counts) - 1)
+        return float(np.sqrt(self.EDGES[k] * self.EDGES[k + 1]))
+
+
 def soak(minutes: float, *, window: float = 300.0, warmup: int = 20,
          experiments: Sequence[str] = EXPERIMENTS, partners: Sequence[int] = PARTNERS,
          duration: float | None = None, scenario: str | Path | None = None,
@@ -139,6 +177,8 @@ def soak(minutes: float, *, window: float = 300.0, warmup: int = 20,
     say(f"soak: taught the carry in {time.perf_counter() - t_setup:.0f} s; carries for "
         f"{minutes:g} min ({', '.join(experiments)}; partners {partners[0]}-{partners[-1]})")
     rows: list[dict[str, Any]] = []
+    wall: dict[int, TickStats] = {}      # per window of ``window`` s
+    cpus: dict[int, TickStats] = {}
     t0 = time.perf_counter()
     plan = zip(itertools.cycle(experiments), itertools.cycle(partners))
     for i, (name, seed) in enumerate(plan):
@@ -159,30 +199,34 @@ def soak(minutes: float, *, window: float = 300.0, warmup: int = 20,
                "tick_p50_us": _pct(ns, 50), "tick_p99_us": _pct(ns, 99),
                "tick_max_us": float(ns.max()) if len(ns) else float("nan"),
                "cpu_p50_us": _pct(cpu, 50), "cpu_p99_us": _pct(cpu, 99),
-               "failures": fails, "_ns": ns, "_cpu": cpu}
+               "failures": fails}
+        w = int(row["t_min"] * 60.0 // window)
+        wall.setdefault(w, TickStats()).add(ns)
+        cpus.setdefault(w, TickStats()).add(cpu)
         rows.append(row)
         say(f"soak: carry {i:4d} {name:<13s} partner {seed:2d}  {row['wall_s']:5.1f} s  "
             f"RSS {row['rss_mib']:7.1f} MiB  tick p50 {row['tick_p50_us']:6.0f} "
             f"p99 {row['tick_p99_us']:6.0f} µs (CPU p99 {row['cpu_p99_us']:5.0f})" + (f"  FAILED: {'; '.join(fails)}" if fails else ""))
-    return summarize(rows, window, warmup, minutes)
+    return summarize(rows, wall, cpus, window, warmup, minutes)
 
 
-def summarize(rows: list[dict[str, Any]], window: float, warmup: int,
+def summarize(rows: list[dict[str, Any]], wall: dict[int, TickStats],
+              cpus: dict[int, TickStats], window: float, warmup: int,
               minutes: float) -> dict[str, Any]:
-    """The per-window table and the end figures of :func:`soak`'s rows."""
+    """The per-window table and the end figures of :func:`soak`'s rows and its
+    tick times per window (``wall``, ``cpus``: window index -> stats)."""
     wins: list[dict[str, Any]] = []
+    every_wall, every_cpu = TickStats(), TickStats()
     for w, grp in itertools.groupby(rows, key=lambda r: int(r["t_min"] * 60.0 // window)):
         g = list(grp)
-        ns = np.concatenate([r["_ns"] for r in g])
-        cpu = np.concatenate([r["_cpu"] for r in g])
+        ws, cs = wall.get(w, TickStats()), cpus.get(w, TickStats())
+        every_wall += ws
+        every_cpu += cs
         wins.append({"window": w, "from_min": w * window / 60.0, "carries": len(g),
-                     "rss_mib": g[-1]["rss_mib"], "tick_p50_us": _pct(ns, 50),
-                     "tick_p99_us": _pct(ns, 99),
-                     "tick_max_us": float(ns.max()) if len(ns) else float("nan"),
-                     "cpu_p50_us": _pct(cpu, 50), "cpu_p99_us": _pct(cpu, 99),
+                     "rss_mib": g[-1]["rss_mib"], "tick_p50_us": ws.percentile(50),
+                     "tick_p99_us": ws.percentile(99), "tick_max_us": ws.max,
+                     "cpu_p50_us": cs.percentile(50), "cpu_p99_us": cs.percentile(99),
                      "failures": sum(bool(r["failures"]) for r in g)})
-    all_ns = np.concatenate([r["_ns"] for r in rows]) if rows else np.zeros(0)
-    all_cpu = np.concatenate([r["_cpu"] for r in rows]) if rows else np.zeros(0)
     base = rows[min(warmup, len(rows)) - 1]["rss_mib"] if rows else float("nan")
     last = rows[-1]["rss_mib"] if rows else float("nan")
     # the drift compares whole windows: a last one cut short by the end is left out
@@ -190,19 +234,19 @@ def summarize(rows: list[dict[str, Any]], window: float, warmup: int,
     p99 = [w["tick_p99_us"] for w in full]
     c99 = [w["cpu_p99_us"] for w in full]
     out = {
-        "minutes": minutes, "carries": len(rows), "ticks": int(len(all_ns)),
+        "minutes": minutes, "carries": len(rows), "ticks": every_wall.n,
         "rss_after_warmup_mib": base, "rss_end_mib": last,
         "rss_peak_mib": max((r["rss_mib"] for r in rows), default=float("nan")),
         "rss_growth_pct": 100.0 * (last - base) / base if rows else float("nan"),
-        "tick_p50_us": _pct(all_ns, 50), "tick_p99_us": _pct(all_ns, 99),
+        "tick_p50_us": every_wall.percentile(50), "tick_p99_us": every_wall.percentile(99),
         "p99_drift_pct": 100.0 * (p99[-1] - p99[0]) / p99[0] if len(p99) > 1 else 0.0,
-        "cpu_p50_us": _pct(all_cpu, 50), "cpu_p99_us": _pct(all_cpu, 99),
+        "cpu_p50_us": every_cpu.percentile(50), "cpu_p99_us": every_cpu.percentile(99),
         "cpu_p99_drift_pct": 100.0 * (c99[-1] - c99[0]) / c99[0] if len(c99) > 1 else 0.0,
         "failed_carries": sum(bool(r["failures"]) for r in rows),
         "failures": [f"carry {r['carry']} ({r['experiment']}, partner {r['partner']}): "
                      f"{'; '.join(r['failures'])}" for r in rows if r["failures"]],
         "windows": wins,
-        "carries_table": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows],
+        "carries_table": rows,
     }
     return out
 
