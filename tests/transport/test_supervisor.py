@@ -84,14 +84,28 @@ def test_each_step_is_triggered_and_released_with_a_bounded_pace(baxter):
     # a still person at 0.07 m: the uncertainties alone use up the room -> stop
     paces = [s.tick(0.07, robot_speed=0.3).pace for _ in range(40)]
     assert s.sup.status.state == "stop" and paces[-1] == 0.0
-    # the person leaves: clear, the pace back to 1 over release_time, no faster
-    ticks = [s.tick(None) for _ in range(80)]
+    # the person leaves: still stopped for dwell_time, then clear, the pace back to
+    # 1 over release_time, no faster
+    ticks = [s.tick(None) for _ in range(100)]
     paces = np.array([t.pace for t in ticks])
-    assert ticks[0].separation == "clear" and paces[-1] == 1.0
+    dwell = int(round(cfg.dwell_time / dt))
+    assert all(t.separation == "stop" and t.pace == 0.0 for t in ticks[:dwell - 1])
+    assert ticks[dwell].separation == "clear" and paces[-1] == 1.0
     assert np.max(np.diff(paces)) <= dt / cfg.release_time + 1e-12
-    assert np.argmax(paces >= 1.0) == pytest.approx(cfg.release_time / dt, abs=1)
+    assert np.argmax(paces >= 1.0) == pytest.approx(dwell + cfg.release_time / dt, abs=2)
     said = [m for t in ticks for m in t.messages]
     assert len(said) == 1 and "separation: clear" in said[0]
+
+
+def test_a_distance_hovering_at_a_boundary_does_not_flicker(baxter):
+    """L alternating across the stop boundary every tick: one stop, no message
+    every tick, and the phase held until the calmer state has held dwell_time."""
+    s = Scene(baxter)
+    ticks = [s.tick(0.079 if k % 2 else 0.081) for k in range(60)]   # L_stop + Z = 0.08 m
+    states = [t.separation for t in ticks]
+    said = [m for t in ticks for m in t.messages]
+    assert "stop" in states and len(said) <= 2, said
+    assert states[-1] == "stop"
 
 
 def test_a_robot_moving_away_from_a_still_person_is_never_slowed(baxter):

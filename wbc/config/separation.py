@@ -67,6 +67,9 @@ class SeparationConfig(Strict):
     stop_distance: NonNegative | None = None
     #: s, the pace rises back to 1 over this once the speeds allow it
     release_time: Positive = 0.5
+    #: s, a state is left for a less severe one only once that one has held this
+    #: long (no flicker, and no message every tick, at a boundary)
+    dwell_time: NonNegative = 0.2
     #: s, the time constant of the closing-speed estimate (a first-order filter on
     #: -dL/dt; a 30 Hz camera's distances step every 3 ticks)
     speed_filter: Positive = 0.05

@@ -41,7 +41,9 @@ Its states, in order (the log's ``separation``, the figures' band):
 
 The pace falls at most at ``1 / stopping_time`` per second (the stop the
 protective distance assumes) and rises back at most at ``1 / release_time``
-(no jolt in the squeeze when the person has gone).  Every change of state is
+(no jolt in the squeeze when the person has gone).  A more severe state is
+taken at once; a less severe one only once it has held ``dwell_time`` (0.2 s),
+so a distance hovering at a boundary does not flicker.  Every change of state is
 said in the log, with ``L``, ``S_p`` and the speeds.  The robot point's speed
 and the distances are the sensors' (joint state, obstacle pairs): the
 controller sees no ground truth.
@@ -127,11 +129,12 @@ class SeparationSupervisor:
         self._L: float | None = None
         self._v = 0.0
         self._scale = 1.0
+        self._calm = 0.0       # s the current tick's less severe state has held
 
     def reset(self) -> None:
         """Forget the speed estimate and the pace (a new run)."""
         self.status = SeparationStatus()
-        self._L, self._v, self._scale = None, 0.0, 1.0
+        self._L, self._v, self._scale, self._calm = None, 0.0, 1.0, 0.0
 
     def robot_speed(self, pair: ClosestPair, dq: np.ndarray) -> float:
         """The robot point's speed towards the obstacle (m/s): ``-n . J_p q'``."""
@@ -176,10 +179,20 @@ class SeparationSupervisor:
         st = self.measure(tick.pairs, tick.dq)
         want = self.target_scale(st)
         down, up = self.dt / cfg.stopping_time, self.dt / cfg.release_time
+        state = "stop" if want <= 0.0 else ("slow" if want < 1.0 else "clear")
+        prev = self.status.state
+        if STATES.index(state) < STATES.index(prev):      # less severe: after dwell_time
+            self._calm += self.dt
+            if self._calm < cfg.dwell_time - 1e-9:
+                state = prev
+                want = min(want, self._scale) if prev == "slow" else 0.0
+        else:
+            self._calm = 0.0
         self._scale = float(np.clip(want, self._scale - down, self._scale + up))
         st.scale = self._scale
-        st.state = "stop" if want <= 0.0 else ("slow" if want < 1.0 else "clear")
-        if st.state != self.status.state:
+        st.state = state
+        if st.state != prev:
+            self._calm = 0.0
             tick.say(f"separation: {st.state} (L = {st.distance:.3f} m, protective distance "
                      f"S_p = {st.protective:.3f} m + stop distance {self.stop_distance:.3f} m; "
                      f"closing at {st.closing_speed:.2f} m/s, person {st.human_speed:.2f} m/s, "
