@@ -66,6 +66,23 @@ def jacobian_gap(task, robot, q: np.ndarray, eps: float = 1e-7) -> float:
 _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
+def teacher_carry(world, sc):
+    """The carry's stack (``tasks/carry.yaml``) at the world's start and the
+    teacher's stage from the EE there (a minimum-jerk displacement and a
+    squeeze above the slip threshold ``m g / (2 mu)``): ``(stack, stage, start)``."""
+    from wbc.stack import load_stack
+    from wbc.transport.teach import TeacherStage, TeacherStyle
+    from wbc.world.box import slip_threshold
+
+    stack = load_stack(TASKS / "carry.yaml")
+    stack.robot.update(world.robot.joint_state().q)
+    start = stack.robot.ee_pose().translation.copy()
+    style = TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0)
+    stage = TeacherStage(start, np.asarray(sc.carry.displacement), sc.carry.duration,
+                         slip_threshold(sc.box.mass, sc.box.friction), style)
+    return stack, stage, start
+
+
 def check(what: str, value: float, op: str, bound: float, unit: str = "") -> None:
     """Print a measured outcome; exit with status 1 unless ``value op bound``."""
     line = f"outcome: {what} = {value:.6g} {unit} {op} {bound:g}".replace("  ", " ")

@@ -23,12 +23,10 @@ Test: --duration 1.8
 from __future__ import annotations
 
 import numpy as np
-from _common import ROOT, TASKS, check, parser
+from _common import ROOT, check, parser, teacher_carry
 
 from wbc.control.admittance import AdmittanceController
-from wbc.stack import load_stack
 from wbc.transport.loop import CarryController
-from wbc.transport.teach import TeacherStage, TeacherStyle
 from wbc.world.box import slip_threshold
 from wbc.world.scenario import load_scenario
 from wbc.world.world import World
@@ -41,12 +39,7 @@ def main() -> None:
     sc.obstacles, sc.camera.enabled = [], False           # the carry alone
     world, view = World(sc, camera=False), None
     try:
-        stack = load_stack(TASKS / "carry.yaml")
-        stack.robot.update(world.robot.joint_state().q)
-        start = stack.robot.ee_pose().translation.copy()
-        style = TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0)
-        stage = TeacherStage(start, np.asarray(sc.carry.displacement), sc.carry.duration,
-                             slip_threshold(sc.box.mass, sc.box.friction), style)
+        stack, stage, start = teacher_carry(world, sc)
         ctrl = CarryController(world.robot, stack, stage, {"start_time": sc.carry.start_time},
                                admittance=AdmittanceController())
         if args.view:                             # wbc's own live view (docs/viz.md)

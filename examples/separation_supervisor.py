@@ -23,14 +23,11 @@ Test: --duration 5.0
 from __future__ import annotations
 
 import numpy as np
-from _common import ROOT, TASKS, check, parser
+from _common import ROOT, check, parser, teacher_carry
 
 from wbc.control.admittance import AdmittanceController
-from wbc.stack import load_stack
 from wbc.transport.loop import CarryController
 from wbc.transport.sources import TruthObstacles
-from wbc.transport.teach import TeacherStage, TeacherStyle
-from wbc.world.box import slip_threshold
 from wbc.world.scenario import load_scenario
 from wbc.world.world import World
 
@@ -42,12 +39,7 @@ def main() -> None:
     sc.camera.enabled = False
     world = World(sc, camera=False)
     try:
-        stack = load_stack(TASKS / "carry.yaml")
-        stack.robot.update(world.robot.joint_state().q)
-        start = stack.robot.ee_pose().translation.copy()
-        style = TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0)
-        stage = TeacherStage(start, np.asarray(sc.carry.displacement), sc.carry.duration,
-                             slip_threshold(sc.box.mass, sc.box.friction), style)
+        stack, stage, _ = teacher_carry(world, sc)
         ctrl = CarryController(world.robot, stack, stage,
                                {"start_time": sc.carry.start_time,
                                 "separation": {"enabled": True}},
