@@ -238,7 +238,6 @@ class CarryController:
             self.record,
         ])
         if mon.enabled:       # the fault monitors (wbc/transport/monitors.py)
-            rep = getattr(stack, "repulsion", None)
             add_monitors(self.pipeline, mon, self.model, self.dt, cfg.start_time,
                          None if rep is None else float(rep.L_min))
 
