@@ -71,16 +71,11 @@ def teacher_carry(world, sc):
     teacher's stage from the EE there (a minimum-jerk displacement and a
     squeeze above the slip threshold ``m g / (2 mu)``): ``(stack, stage, start)``."""
     from wbc.stack import load_stack
-    from wbc.transport.teach import TeacherStage, TeacherStyle
-    from wbc.world.box import slip_threshold
+    from wbc.transport.teach import TeacherStage
 
     stack = load_stack(TASKS / "carry.yaml")
-    stack.robot.update(world.robot.joint_state().q)
-    start = stack.robot.ee_pose().translation.copy()
-    style = TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0)
-    stage = TeacherStage(start, np.asarray(sc.carry.displacement), sc.carry.duration,
-                         slip_threshold(sc.box.mass, sc.box.friction), style)
-    return stack, stage, start
+    stage = TeacherStage.from_scenario(sc, stack.robot, world.robot.joint_state().q)
+    return stack, stage, stage.start.copy()
 
 
 def check(what: str, value: float, op: str, bound: float, unit: str = "") -> None:

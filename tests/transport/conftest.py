@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from tests.conftest import ROOT
@@ -25,8 +24,7 @@ def carry_setup():
     """``make(scenario) -> (world, stack, stage)``: a world, the paper's stack and
     the teacher's stage from the EE's start (closed at teardown)."""
     from wbc.stack import load_stack
-    from wbc.transport.teach import TeacherStage, TeacherStyle
-    from wbc.world.box import slip_threshold
+    from wbc.transport.teach import TeacherStage
     from wbc.world.world import World
 
     worlds = []
@@ -36,11 +34,7 @@ def carry_setup():
         world = World(sc, camera=False)
         worlds.append(world)
         stack = load_stack(ROOT / "tasks" / "avoid.yaml")
-        stack.robot.update(world.robot.joint_state().q)
-        start = stack.robot.ee_pose().translation.copy()
-        style = TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0)
-        stage = TeacherStage(start, np.asarray(sc.carry.displacement), sc.carry.duration,
-                             slip_threshold(sc.box.mass, sc.box.friction), style)
+        stage = TeacherStage.from_scenario(sc, stack.robot, world.robot.joint_state().q)
         return world, stack, stage
 
     yield make

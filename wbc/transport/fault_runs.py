@@ -193,8 +193,7 @@ def run_fault(name: str, *, monitors: bool = True, duration: float | None = None
     from wbc.stack import load_stack
     from wbc.transport.experiments import CARRY_FORCE_INTEGRAL, CARRY_STACK, perception_config
     from wbc.transport.loop import CarryController
-    from wbc.transport.teach import TeacherStage, TeacherStyle
-    from wbc.world.box import slip_threshold
+    from wbc.transport.teach import TeacherStage
     from wbc.world.world import World
 
     if name not in FAULTS:
@@ -206,11 +205,7 @@ def run_fault(name: str, *, monitors: bool = True, duration: float | None = None
     try:
         stack = load_stack(CARRY_STACK)
         model = stack.robot
-        model.update(world.robot.joint_state().q)
-        start = model.ee_pose().translation.copy()
-        stage = TeacherStage(start, np.asarray(sc.carry.displacement), sc.carry.duration,
-                             slip_threshold(sc.box.mass, sc.box.friction),
-                             TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0))
+        stage = TeacherStage.from_scenario(sc, model, world.robot.joint_state().q)
         source = None
         if sc.obstacles:
             if sc.camera.enabled:

@@ -120,6 +120,21 @@ class TeacherStage:
     grip: TeacherGrip = field(default_factory=TeacherGrip)
     kind: str = "carry"
 
+    @classmethod
+    def from_scenario(cls, sc, model, q: np.ndarray, style: TeacherStyle | None = None,
+                      grip: TeacherGrip | None = None) -> TeacherStage:
+        """The scenario's carry (``sc.carry``: displacement m, duration s) from the EE
+        position of ``model`` at the joints ``q`` (rad; the grasp), with the squeeze
+        scaled to the box's slip threshold ``m g / (2 mu)`` (N); ``style`` default:
+        the nominal teacher (pace 1, no delay, no wander, grip 1)."""
+        from wbc.world.box import slip_threshold
+
+        model.update(q)
+        return cls(model.ee_pose().translation.copy(), np.asarray(sc.carry.displacement),
+                   sc.carry.duration, slip_threshold(sc.box.mass, sc.box.friction),
+                   style or TeacherStyle(pace=1.0, delay=0.0, wander=np.zeros(3), grip=1.0),
+                   grip or TeacherGrip())
+
     def __post_init__(self) -> None:
         self.start = np.asarray(self.start, dtype=float)
         self.d = np.asarray(self.displacement, dtype=float)
@@ -168,7 +183,6 @@ def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | N
     from wbc.config.carry import TEACHING_SAG_GAIN, CarryConfig
     from wbc.stack import load_stack
     from wbc.transport.loop import CarryController
-    from wbc.world.box import slip_threshold
     from wbc.world.scenario import load_scenario
     from wbc.world.world import World
 
@@ -183,12 +197,9 @@ def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | N
         world = World(s, camera=False)
         stack = load_stack(_stack_path())
         style = TeacherStyle.draw(rng)
-        model = stack.robot
-        model.update(world.robot.joint_state().q)
-        start = model.ee_pose().translation.copy()
-        threshold = slip_threshold(s.box.mass, s.box.friction)   # the teacher feels the box
-        stage = TeacherStage(start, np.asarray(s.carry.displacement), s.carry.duration,
-                             threshold, style, grip)
+        # (the teacher feels the box: the squeeze is scaled to its slip threshold)
+        stage = TeacherStage.from_scenario(s, stack.robot, world.robot.joint_state().q, style,
+                                           grip)
         ctrl = CarryController(world.robot, stack, stage, CarryConfig(
             start_time=s.carry.start_time, sag_gain=TEACHING_SAG_GAIN, avoid_sag_gain=0.0),
             admittance=AdmittanceController())
