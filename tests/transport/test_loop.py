@@ -78,8 +78,9 @@ def test_target_velocity_carries_the_offset_rate(carry_setup):
 
 
 def test_the_sag_integral_is_harder_while_an_obstacle_moves_the_arm(carry_setup):
-    """The EE position error is fed back at ``sag_gain + avoid_sag_gain (1 - β)``,
-    β of the last tick (here held at 0.25: 2 + 8 * 0.75 = 8 1/s)."""
+    """The EE position error is fed back at ``sag_gain``, and its vertical at
+    ``sag_gain + avoid_sag_gain (1 - β)``, β of the last tick (here held at 0.25:
+    2 + 8 * 0.75 = 8 1/s)."""
     world, stack, stage = carry_setup()
     ctrl = _controller(world, stack, stage, sag_gain=2.0, avoid_sag_gain=8.0)
     seen = []
@@ -100,7 +101,7 @@ def test_the_sag_integral_is_harder_while_an_obstacle_moves_the_arm(carry_setup)
     sag = seen[-1] - R @ ctrl.admittance.rate         # the stage holds its start: x_d' = 0
     err = L["x_d"][-1] + L["offset"][-1] - L["ee"][-1]
     assert np.linalg.norm(err) > 1e-5
-    np.testing.assert_allclose(sag, 8.0 * err, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(sag, [2.0, 2.0, 8.0] * err, rtol=1e-9, atol=1e-12)
 
 
 def test_silent_force_sensor_holds_the_arm_then_stops(carry_setup):

@@ -289,18 +289,21 @@ def _solve_tick(**kw):
 
 
 def test_the_pose_target_carries_the_offset_its_rate_and_the_sag_integral():
-    """x^_d = x_d + Δx at R; x^_d' = pace x_d' + Δx' + (sag + avoid (1 - β)) (x^_d - x)."""
+    """x^_d = x_d + Δx at R; x^_d' = pace x_d' + Δx' + sag e + avoid (1 - β) e_z z,
+    e = x^_d - x."""
     from wbc.transport.stages import Solve
 
     stack, pose = FakeStack(beta=0.25), Pose()
     solve = Solve(stack, pose, Policy(), None, "command", sag_gain=2.0, avoid_sag_gain=8.0)
-    tick = _solve_tick()
+    tick = _solve_tick(ee=np.array([0.49, 0.105, 0.31]))
     solve(tick)
     x_d, off = tick.sample.position, tick.offset
     np.testing.assert_allclose(pose.target.translation, x_d)
     np.testing.assert_allclose(pose.target.rotation, tick.R)
     np.testing.assert_allclose(pose.offset, off)
-    expect = 0.5 * tick.sample.velocity + tick.offset_rate + 8.0 * (x_d + off - tick.ee)
+    e = x_d + off - tick.ee
+    assert np.all(np.abs(e) > 1e-4)                     # every axis has an error
+    expect = 0.5 * tick.sample.velocity + tick.offset_rate + 2.0 * e + [0, 0, 6.0 * e[2]]
     np.testing.assert_allclose(pose.velocity[:3], expect, rtol=1e-12)
     assert not pose.velocity[3:].any()
     # a stage not moving feeds no DMP velocity; the literal (A30) no sag integral

@@ -35,7 +35,10 @@ SAG_GAIN = 10.0
 #: 2's EE trailed it by 4.7 / 5.1 mm (obstacle / obstacle --perception, with the
 #: F/T sensor's 10 ms window), at 10 by 3.8 / 4.0 mm.  Not in free space: 15 1/s
 #: on every tick put generalize's partner 1 at 1.63 / 1.87 N (teachings 0 / 1;
-#: docs/transport.md)
+#: docs/transport.md).  On the vertical only (session 10): across it, with the
+#: partner who is held back by a robot that resists, the raised integral rang
+#: with their delayed yield along the carry (obstacle partner 79: the EE +-12 mm
+#: at 2.3 Hz, 4.2 N; vertical only: 5.3 mm, 1.0 N)
 AVOID_SAG_GAIN = 10.0
 #: 1/s, the integral gain of the teacher's hand (the demonstrations were recorded
 #: with it; no avoidance gain: teaching happens in free space)
@@ -147,7 +150,7 @@ class CarryConfig(Strict):
     resync: PositiveFloat = 0.15
     #: 1/s, the integral gain on the EE position error (``integrate="command"``)
     sag_gain: NonNegative = SAG_GAIN
-    #: 1/s, added to ``sag_gain`` times 1 - β (β of the last tick)
+    #: 1/s, added to ``sag_gain`` on the vertical, times 1 - β (β of the last tick)
     avoid_sag_gain: NonNegative = AVOID_SAG_GAIN
     #: s, the expected squeeze is ramped in from zero over this (minimum jerk)
     grasp_ramp: NonNegative = 0.5

@@ -51,11 +51,13 @@ task's ``K_e`` (5 1/s, the stack's) plus ``sag_gain`` on the EE position
 error, added to the target's feed-forward velocity: at 5 1/s alone the sag
 under the box's weight as it is lifted, and the change of sag as an avoidance
 moves the arm, left 6-10 mm of EE deviation for ~0.5 s; at 10 1/s (the
-carry's) it stays under 5 mm.  ``avoid_sag_gain`` raises it while an obstacle
-is near, by ``avoid_sag_gain (1 - β)``: as the avoidance's null-space motion
-slows after the closest approach the servos (e0 24-38 mrad off its command, s0
-up to 17 mrad) change the EE's sag across the carry, and a gain that high in
-free space would stiffen the lift-off instead (docs/transport.md).
+carry's) it stays under 5 mm.  ``avoid_sag_gain`` raises its vertical while
+an obstacle is near, by ``avoid_sag_gain (1 - β)``: as the avoidance's
+null-space motion slows after the closest approach the servos (e0 24-38 mrad
+off its command, s0 up to 17 mrad) change the EE's sag under the box, and a
+gain that high in free space would stiffen the lift-off instead; in the
+horizontal, where the partner leads and yields with a delay, it rang with
+them (docs/transport.md).
 
 The EE orientation is held at the grasp orientation (the paper keeps it
 constant).  Before ``start_time`` the stage holds its start (the grasp); after

@@ -260,8 +260,10 @@ class Solve:
     feed-forward velocity ``pace x_d' + Δx'`` (A17 with the offset: the arm
     follows the offset without the pose task's ``1/K_e`` lag) plus, when the
     command is integrated (``integrate="command"``), the sag integral
-    ``(sag_gain + avoid_sag_gain (1 - β)) (x^_d - x)`` on the EE position error
-    (β of the last tick).  On a hold tick the command is θ_c with zero velocity,
+    ``sag_gain e + avoid_sag_gain (1 - β) e_z ẑ`` on the EE position error
+    ``e = x^_d - x`` (world, m; β of the last tick): the avoidance's extra gain
+    acts on the vertical only, where the servos' sag under the box's weight
+    moves as the avoidance changes the posture.  On a hold tick the command is θ_c with zero velocity,
     or, with a joint acceleration limit, a stop decelerating within it from θ_c
     (:meth:`wbc.stack.Stack.stop_command`; also reported to the limits as the
     command sent); otherwise the posture
@@ -283,10 +285,15 @@ class Solve:
         self.avoid_sag_gain = float(avoid_sag_gain)
         self._stopping = False   # a hold tick is decelerating (stop_command)
 
-    def sag(self) -> float:
-        """The sag integral's gain this tick (1/s): higher while an obstacle moves
-        the arm (β of the last tick)."""
-        return self.sag_gain + self.avoid_sag_gain * (1.0 - self.stack.last_beta)
+    def sag(self) -> np.ndarray:
+        """The sag integral's gains this tick (1/s) on the world's x, y and z:
+        higher on z while an obstacle moves the arm (β of the last tick).  Not
+        across the vertical: the partner leads the carry in the horizontal plane
+        and yields to the robot's resistance with a delay (docs/world.md, "Held
+        back"); a raised integral there rang with them (docs/transport.md)."""
+        g = np.full(3, self.sag_gain)
+        g[2] += self.avoid_sag_gain * (1.0 - self.stack.last_beta)
+        return g
 
     def target_velocity(self, tick: Tick) -> np.ndarray:
         """The pose task's feed-forward velocity (6, m/s and rad/s, world)."""
