@@ -263,8 +263,9 @@ class Solve:
     ``sag_gain e + avoid_sag_gain (1 - β) e_z ẑ`` on the EE position error
     ``e = x^_d - x`` (world, m; β of the last tick): the avoidance's extra gain
     acts on the vertical only, where the servos' sag under the box's weight
-    moves as the avoidance changes the posture.  On a hold tick the command is θ_c with zero velocity,
-    or, with a joint acceleration limit, a stop decelerating within it from θ_c
+    moves as the avoidance changes the posture.  On a hold tick the command is
+    θ_c with zero velocity, or, with a joint acceleration limit, a stop
+    decelerating within it from θ_c
     (:meth:`wbc.stack.Stack.stop_command`; also reported to the limits as the
     command sent); otherwise the posture
     policy sets the posture reference and the stack is solved at the measured
