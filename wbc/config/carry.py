@@ -38,7 +38,7 @@ SAG_GAIN = 10.0
 #: docs/transport.md).  On the vertical only (session 10): across it, with the
 #: partner who is held back by a robot that resists, the raised integral rang
 #: with their delayed yield along the carry (obstacle partner 79: the EE +-12 mm
-#: at 2.3 Hz, 4.2 N; vertical only: 5.3 mm, 1.0 N)
+#: at 2.3 Hz, 4.2 N; vertical only: 5.3 mm, 1.5 N)
 AVOID_SAG_GAIN = 10.0
 #: 1/s, the integral gain of the teacher's hand (the demonstrations were recorded
 #: with it; no avoidance gain: teaching happens in free space)

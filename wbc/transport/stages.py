@@ -289,7 +289,7 @@ class Solve:
     def sag(self) -> np.ndarray:
         """The sag integral's gains this tick (1/s) on the world's x, y and z:
         higher on z while an obstacle moves the arm (β of the last tick).  Not
-        across the vertical: the partner leads the carry in the horizontal plane
+        in the horizontal: the partner leads the carry in the horizontal plane
         and yields to the robot's resistance with a delay (docs/world.md, "Held
         back"); a raised integral there rang with them (docs/transport.md)."""
         g = np.full(3, self.sag_gain)
