@@ -131,6 +131,9 @@ class Engine {
   // levels below the first with >= min_vars free variables whose limits bind:
   // the exact active-set solve instead of the QP backend (0: off)
   void set_exact_qp(long min_vars) { solver_.exact_min_vars = min_vars; }
+  // the lower levels' low-rank solve (hierarchy.hpp: LowRankInverse); off: H's Cholesky
+  void set_lowrank(bool on) { solver_.lowrank = on; }
+  long lowrank_solves() const { return solver_.lowrank_solves; }
   long exact_solves() const { return solver_.exact_solves; }
 
   // RobotModel.dof_positions: per velocity entry, the q index of a bounded
@@ -1323,6 +1326,48 @@ PYBIND11_MODULE(_wbc_native, m) {
     if (!active_set_qp(llt, z0, R, lo, up, z)) return py::none();
     return py::cast(z);
   });
+  m.def("lowrank_inverse", [](const std::string &form, const Mat &A, const py::object &wrow,
+                              double w, double eps, double mu, const Mat &Y) -> py::object {
+    // H^-1 Y by hierarchy.hpp's LowRankInverse (tests): "rowspace": A the rows in
+    // the level's variables (weight w, or the per-row weights wrow), Q from the
+    // QR of A^T, mu the free curvature on their null space; "complement": A the
+    // rows C of an orthonormal basis left out of a selection of weight w.
+    // None when the form's small factorisation fails
+    LowRankInverse li;
+    bool ok;
+    if (form == "rowspace") {
+      WideFactor f;
+      factor_wide_into(f, A, 1e-9, true);
+      if (f.svd) throw py::value_error("rowspace: A must be wide and well conditioned");
+      Mat Q;
+      f.row_basis(Q);
+      Vec wr;
+      const bool per_row = !wrow.is_none();
+      if (per_row) wr = wrow.cast<Vec>();
+      ok = rowspace_inverse({&A}, {w}, {per_row ? &wr : nullptr}, Q, eps, mu, li);
+    } else if (form == "complement") {
+      ok = complement_inverse(A, eps, w, li);
+    } else {
+      throw py::value_error("form must be 'rowspace' or 'complement', not '" + form + "'");
+    }
+    if (!ok) return py::none();
+    Mat out;
+    li.apply(Y, out);
+    return py::cast(out);
+  });
+  m.def("exact_qp_complement", [](const Mat &C, double eps, double w, const Vec &g, const Mat &R,
+                                  const Vec &lo, const Vec &up) -> py::object {
+    // active_set_qp_with on the complement form of H = (eps + w) I - w C^T C
+    // (tests); None when it gives up
+    LowRankInverse li;
+    if (!complement_inverse(C, eps, w, li)) return py::none();
+    Vec z0, z;
+    li.apply(g, z0);
+    z0 = -z0;
+    if (!active_set_qp_with([&li](const Mat &Bt, Mat &o) { li.apply(Bt, o); }, z0, R, lo, up, z))
+      return py::none();
+    return py::cast(z);
+  });
   m.def("qr_null_basis", [](const Mat &A, bool wy) {
     // Q's last n - m columns of A^T = Q R (A: m x n, m < n; common.hpp: SmallQR),
     // by the compact WY form or by the reflectors one by one (tests)
@@ -1355,6 +1400,8 @@ PYBIND11_MODULE(_wbc_native, m) {
       .def("set_python_backend", &Engine::set_python_backend)
       .def("set_dt", &Engine::set_dt)
       .def("set_exact_qp", &Engine::set_exact_qp)
+      .def("set_lowrank", &Engine::set_lowrank)
+      .def("lowrank_solves", &Engine::lowrank_solves)
       .def_property_readonly("exact_solves", &Engine::exact_solves)
       .def("reset", &Engine::reset)
       .def("set_joint_names", &Engine::set_joint_names)

@@ -177,13 +177,16 @@ inline bool unconstrained(const Mat &H, const Vec &g, Vec &x, Eigen::LLT<Mat> &l
 // (unique: H is positive definite).  False when it does not get there in
 // 2 p + 10 steps or an active set is degenerate (the caller then runs the QP
 // backend).  Tolerances: 1e-12 relative on the rows and the multipliers.
-inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &R, const Vec &lo,
-                          const Vec &up, Vec &z) {
+//
+// hsolve(Bt, out): out = H^-1 Bt (H's Cholesky, or a LowRankInverse)
+template <class HSolve>
+inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, const Vec &lo,
+                               const Vec &up, Vec &z) {
   const long p = R.rows(), m = R.cols();
   std::vector<long> act;
   std::vector<signed char> side;  // +1: at up, -1: at lo
   std::vector<char> in(p, 0);
-  Mat B, HiBt, S;
+  Mat B, Bt, HiBt, S;
   Vec c, lam, r;
   z = z0;
   for (long it = 0; it < 2 * p + 10; ++it) {
@@ -196,7 +199,8 @@ inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &
         B.row(i) = R.row(act[i]);
         c[i] = side[i] > 0 ? up[act[i]] : lo[act[i]];
       }
-      HiBt = llt.solve(B.transpose());
+      Bt = B.transpose();
+      hsolve(Bt, HiBt);
       S.noalias() = B * HiBt;
       Eigen::LLT<Mat> sl(S);
       if (sl.info() != Eigen::Success) return false;
@@ -248,6 +252,132 @@ inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &
     in[add] = 1;
   }
   return false;
+}
+
+// active_set_qp_with on H's Cholesky
+inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &R, const Vec &lo,
+                          const Vec &up, Vec &z) {
+  return active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, z0, R, lo,
+                            up, z);
+}
+
+// H^-1 of a level's H that is c I plus a term of low rank r (r << m), without
+// factorising the m x m H (its Cholesky costs m^3/6; this O(m r) a solve):
+//
+//   out = a (y - U U^T y) + U X U^T y   (project: U has orthonormal columns)
+//   out = a y + U X U^T y               (else)
+//
+// U: m x r, X: r x r symmetric.  Two forms (built by rowspace_inverse and
+// complement_inverse below):
+//
+// * the row space (a level with fewer rows than variables whose rows are
+//   proven well conditioned, so no damping, and the free curvature of
+//   HierarchicalSolver._free_curvature on their null space):
+//   H = eps I + sum_p AZ_p^T W_p AZ_p + mu (I - Q Q^T), Q an orthonormal basis
+//   of the rows (m x r, from their QR); the rows lie in span(Q), so
+//   H = (eps + mu) (I - Q Q^T) + Q K Q^T, K = Q^T H Q = eps I + sum_p
+//   (AZ_p Q)^T W_p (AZ_p Q) (r x r), and H^-1 = (I - Q Q^T)/(eps + mu) + Q K^-1 Q^T
+//   (a = 1/(eps + mu), U = Q, X = K^-1, project);
+// * the complement of a selection (a posture of every joint below a
+//   free-flyer: its rows are those of the identity at all but nc of the n
+//   coordinates, weight w, in the levels' orthonormal null basis Z): with C
+//   the nc rows of Z at the other coordinates, Z^T S^T S Z = Z^T Z - C^T C =
+//   I - C^T C, so H = eps I + w (I - C^T C) = c I - w C^T C, c = eps + w, and by
+//   the push-through identity H^-1 = (1/c) (I + C^T ((c/w) I - C C^T)^-1 C)
+//   (a = 1/c, U = C^T, X = a ((c/w) I - C C^T)^-1).
+struct LowRankInverse {
+  double a = 1.0;
+  Mat U, X;
+  bool project = false;
+  mutable Vec t_, s_;
+  mutable Mat T_, S_;
+
+  // out = H^-1 y
+  void apply(const Vec &y, Vec &out) const {
+    t_.noalias() = U.transpose() * y;
+    s_.noalias() = X * t_;
+    out = a * y;
+    if (project) s_ -= a * t_;
+    out.noalias() += U * s_;
+  }
+  // out = H^-1 Y (columns)
+  void apply(const Mat &Y, Mat &out) const {
+    T_.noalias() = U.transpose() * Y;
+    S_.noalias() = X * T_;
+    out = a * Y;
+    if (project) S_ -= a * T_;
+    out.noalias() += U * S_;
+  }
+};
+
+// the r x r inverse of the SPD K (its lower triangle; overwritten) into X by
+// Cholesky; false when K is not positive definite
+inline bool small_spd_inverse(Mat &K, Mat &X) {
+  const long r = K.rows();
+  if (!cholesky_lower(K.data(), r)) return false;
+  X.setIdentity(r, r);
+  const double *l = K.data();
+  for (long c = 0; c < r; ++c) {
+    double *x = X.data() + c * r;
+    for (long i = 0; i < r; ++i) {  // L y = e_c
+      double t = x[i];
+      for (long k = 0; k < i; ++k) t -= l[k * r + i] * x[k];
+      x[i] = t / l[i * r + i];
+    }
+    for (long i = r - 1; i >= 0; --i) {  // L^T x = y
+      double t = x[i];
+      for (long k = i + 1; k < r; ++k) t -= l[i * r + k] * x[k];
+      x[i] = t / l[i * r + i];
+    }
+  }
+  return true;
+}
+
+// the row-space form (see LowRankInverse): AZ[p] the level's blocks in its
+// variables with their weights (w[p], or wrow[p] when non-null), Q an
+// orthonormal basis of their rows (m x r), mu the free curvature added on their
+// null space (0: none); false when K is not positive definite
+inline bool rowspace_inverse(const std::vector<const Mat *> &AZ, const std::vector<double> &w,
+                             const std::vector<const Vec *> &wrow, const Mat &Q, double eps,
+                             double mu, LowRankInverse &out) {
+  const long r = Q.cols();
+  static thread_local Mat K, AQ;
+  K.setIdentity(r, r);
+  K *= eps;
+  for (size_t p = 0; p < AZ.size(); ++p) {
+    AQ.noalias() = AZ[p]->lazyProduct(Q);  // (rows x r)
+    for (long i = 0; i < AQ.rows(); ++i) {
+      const double wi = wrow[p] ? (*wrow[p])[i] : w[p];
+      for (long c = 0; c < r; ++c)
+        for (long d = c; d < r; ++d) K(d, c) += wi * AQ(i, c) * AQ(i, d);
+    }
+  }
+  if (!small_spd_inverse(K, out.X)) return false;
+  if (!(eps + mu > 0)) return false;
+  out.a = 1.0 / (eps + mu);
+  out.U = Q;
+  out.project = true;
+  return true;
+}
+
+// the complement-of-a-selection form (see LowRankInverse): C the nc x m rows of
+// the orthonormal null basis at the coordinates the selection leaves out, w its
+// weight; false when (c/w) I - C C^T is not positive definite
+inline bool complement_inverse(const Mat &C, double eps, double w, LowRankInverse &out) {
+  const long nc = C.rows();
+  const double c = eps + w;
+  if (!(w > 0 && c > 0)) return false;
+  static thread_local Mat M;
+  M.setIdentity(nc, nc);
+  M *= c / w;
+  M.noalias() -= C.lazyProduct(C.transpose());
+  Mat &X = out.X;
+  if (!small_spd_inverse(M, X)) return false;
+  out.a = 1.0 / c;
+  X *= out.a;
+  out.U = C.transpose();
+  out.project = false;
+  return true;
 }
 
 // wbc.qp.hierarchy._interval_qp: exact argmin 1/2 h z^2 + g z, lo <= r z <= up
@@ -304,6 +434,13 @@ class Hierarchy {
   // (0: never; the QP backend then, as the reference); exact_solves counts them
   long exact_min_vars = 0;
   long exact_solves = 0;
+  // a lower level of at least kLowRankMin free variables whose H is c I plus a
+  // low-rank term (LowRankInverse: few rows, or a selection of all but a few
+  // coordinates) is solved through that form, not H's Cholesky (false: always
+  // the Cholesky; the tests compare the two); lowrank_solves counts the levels
+  static constexpr long kLowRankMin = 8;
+  bool lowrank = true;
+  long lowrank_solves = 0;
   // SolveInfo.iterations and .residuals (HierarchicalSolver.diagnostics): per
   // solved level the backend's iterations and sqrt(sum w |A x - b|^2) at its x
   bool diagnostics = false;
@@ -344,65 +481,42 @@ class Hierarchy {
       } else {
         Mat &H = H_;
         Vec &g = g_;
-        if (free_ == 1) {
-          H.setConstant(1, 1, eps);
-        } else {
-          H.setIdentity(free_, free_);
-          H *= eps;
-        }
-        g.noalias() = eps * (Z.transpose() * x);
-        if (AZs_.size() < parts.size()) {  // (per part: sizes kept from tick to tick)
-          AZs_.resize(parts.size());
-          res_p_.resize(parts.size());
-          Aw_p_.resize(parts.size());
-        }
-        n_az_ = parts.size();
-        for (size_t i = 0; i < parts.size(); ++i) {
-          const Part *p = parts[i];
-          Mat &AZ = AZs_[i];
-          Vec &res = res_p_[i];
-          Mat &Aw = Aw_p_[i];
-          if (p->sel) {
-            const std::vector<int> &ix = *p->sel;
-            AZ.resize(static_cast<long>(ix.size()), Z.cols());
-            res.resize(static_cast<long>(ix.size()));
-            for (size_t j = 0; j < ix.size(); ++j) {
-              AZ.row(j) = Z.row(ix[j]);
-              res[j] = p->b[j] - x[ix[j]];
-            }
-          } else {
-            AZ.noalias() = p->A * Z;
-            res = p->b;  // (res = b - A x: Eigen accumulates the product onto b)
-            res.noalias() -= p->A * x;
-          }
-          if (p->per_row) Aw.noalias() = AZ.transpose() * p->wrow.asDiagonal();
-          else Aw = AZ.transpose() * p->w;
-          // (a few rows over many free variables, a whole body's CoM or hand: the
-          // coefficient-wise product, the same sums in the same order, without
-          // GEMM's packing of a 26 x 2 block)
-          if (free_ >= 8 && AZ.rows() <= 4) H.noalias() += Aw.lazyProduct(AZ);
-          else H.noalias() += Aw * AZ;
-          g.noalias() -= Aw * res;
-        }
-        Bp_.clear();
-        Gp_.assign(n_az_, nullptr);
-        for (size_t i = 0; i < n_az_; ++i) Bp_.push_back(&AZs_[i]);
-        // (H = eps I + AZ^T AZ: one part of weight 1, many free variables)
-        damp(H, Bp_, Gp_, n_az_ == 1 && free_ >= 8 && !parts[0]->per_row && parts[0]->w == 1.0);
-        if (reused) {
-          if (lf_ok_ && lf_.lazy) {  // (the QR form: Z N applied as reflectors below)
-            lazyN = true;
-            if (free_ > 1) {
-              lf_.row_basis(Qr_);
-              add_free_curvature_rows(H, Qr_, lf_.n_null());
-            }
-          } else {
-            N = lf_ok_ ? lf_.N : null_space(stack_az(), rank_tol);
-            if (free_ > 1) add_free_curvature(H, N);  // (one free direction: solved exactly)
-          }
+        const LowRankInverse *li = nullptr;  // (H^-1 without H's Cholesky)
+        H_pending_ = false;
+        if (lowrank && !reused && complement_level(parts, Z, x, free_)) {
+          li = &li_;  // (H formed only if the QP backend runs: subproblem)
+          H_pending_ = true;
+          pend_parts_ = &parts;
+          pend_rows_ = false;
+        } else if (lowrank && reused && rowspace_level(parts, Z, x, free_)) {
+          li = &li_;
+          H_pending_ = true;
+          pend_parts_ = &parts;
+          pend_rows_ = true;
+          lazyN = true;  // (the QR form: Z N applied as reflectors below)
           haveN = true;
+        } else {
+          level_H(parts, Z, x, free_);
+          Bp_.clear();
+          Gp_.assign(n_az_, nullptr);
+          for (size_t i = 0; i < n_az_; ++i) Bp_.push_back(&AZs_[i]);
+          // (H = eps I + AZ^T AZ: one part of weight 1, many free variables)
+          damp(H, Bp_, Gp_, n_az_ == 1 && free_ >= 8 && !parts[0]->per_row && parts[0]->w == 1.0);
+          if (reused) {
+            if (lf_ok_ && lf_.lazy) {  // (the QR form: Z N applied as reflectors below)
+              lazyN = true;
+              if (free_ > 1) {
+                lf_.row_basis(Qr_);
+                add_free_curvature_rows(H, Qr_, lf_.n_null());
+              }
+            } else {
+              N = lf_ok_ ? lf_.N : null_space(stack_az(), rank_tol);
+              if (free_ > 1) add_free_curvature(H, N);  // (one free direction: solved exactly)
+            }
+            haveN = true;
+          }
         }
-        const Vec &z = subproblem(k, H, g, x, Z, cons, true);
+        const Vec &z = subproblem(k, H, g, x, Z, cons, true, li);
         x.noalias() += Z * z;  // (x = x + Z z: Eigen accumulates the product onto x)
       }
       clip_into(x, cons.lb, cons.ub);  // the next levels start exactly inside the box
@@ -467,8 +581,11 @@ class Hierarchy {
   // HierarchicalSolver._subproblem: min 1/2 z^T H z + g^T z, the hard constraints on x + Z z
   // (below: a level after the first, whose box is Constraints.below's); the
   // result in the solver's z_
+  // li: H^-1 in its low-rank form (LowRankInverse) instead of H's Cholesky; with
+  // H_pending_, H itself is formed (level_H) only if the QP backend runs
   const Vec &subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const Mat &Z,
-                        const Constraints &cons, bool below = false) {
+                        const Constraints &cons, bool below = false,
+                        const LowRankInverse *li = nullptr) {
     const long m = Z.cols();
     const long nz = Z.rows(), ni = cons.n_in();
     const Mat *R = &Z;
@@ -500,7 +617,32 @@ class Hierarchy {
       z.setConstant(1, interval_qp(H(0, 0), g[0], R->col(0), *lo, *up));
       return z;
     }
-    if (unconstrained(H, g, z, llt_, exact_min_vars > 0 && m >= exact_min_vars)) {
+    if (li) {
+      ++lowrank_solves;
+      li->apply(g, z);
+      z = -z;
+      Rz_.noalias() = *R * z;
+      bool ok = true;
+      for (Eigen::Index i = 0; i < Rz_.size() && ok; ++i)
+        ok = Rz_[i] >= (*lo)[i] && Rz_[i] <= (*up)[i];
+      if (ok) {  // no constraint binds: exact
+        backend->last_iterations = 0;
+        return z;
+      }
+      if (exact_min_vars > 0 && m >= exact_min_vars &&
+          active_set_qp_with([li](const Mat &Bt, Mat &out) { li->apply(Bt, out); }, z, *R, *lo,
+                             *up, ze_)) {
+        backend->last_iterations = 0;
+        ++exact_solves;
+        z = ze_;
+        return z;
+      }
+      if (H_pending_) {  // (the backend reads H: as the general path builds it)
+        level_H(*pend_parts_, Z, x, m);
+        if (pend_rows_) add_free_curvature_rows(H_, Qr_, lf_.n_null());
+        H_pending_ = false;
+      }
+    } else if (unconstrained(H, g, z, llt_, exact_min_vars > 0 && m >= exact_min_vars)) {
       Rz_.noalias() = *R * z;
       bool ok = true;
       for (Eigen::Index i = 0; i < Rz_.size() && ok; ++i)
@@ -530,6 +672,158 @@ class Hierarchy {
       z.setZero(m);
       return z;
     }
+  }
+
+  // a lower level's H = eps I + sum_p AZ_p^T W_p AZ_p and g = eps Z^T x -
+  // sum_p AZ_p^T W_p (b_p - A_p x), each part's A Z, residual and weighted rows
+  // in AZs_, res_p_, Aw_p_ (m: the free variables, Z's columns)
+  void level_H(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x, long m) {
+    level_rows(parts, Z, x);
+    Mat &H = H_;
+    if (m == 1) {
+      H.setConstant(1, 1, eps);
+    } else {
+      H.setIdentity(m, m);
+      H *= eps;
+    }
+    for (size_t i = 0; i < parts.size(); ++i) {
+      const Mat &AZ = AZs_[i], &Aw = Aw_p_[i];
+      // (a few rows over many free variables, a whole body's CoM or hand: the
+      // coefficient-wise product, the same sums in the same order, without
+      // GEMM's packing of a 26 x 2 block)
+      if (m >= 8 && AZ.rows() <= 4) H.noalias() += Aw.lazyProduct(AZ);
+      else H.noalias() += Aw * AZ;
+    }
+  }
+
+  // level_H's g and each part's A Z, residual and weighted rows, without H
+  void level_rows(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x) {
+    Vec &g = g_;
+    g.noalias() = eps * (Z.transpose() * x);
+    if (AZs_.size() < parts.size()) {  // (per part: sizes kept from tick to tick)
+      AZs_.resize(parts.size());
+      res_p_.resize(parts.size());
+      Aw_p_.resize(parts.size());
+    }
+    n_az_ = parts.size();
+    for (size_t i = 0; i < parts.size(); ++i) {
+      const Part *p = parts[i];
+      Mat &AZ = AZs_[i];
+      Vec &res = res_p_[i];
+      Mat &Aw = Aw_p_[i];
+      if (p->sel) {
+        const std::vector<int> &ix = *p->sel;
+        AZ.resize(static_cast<long>(ix.size()), Z.cols());
+        res.resize(static_cast<long>(ix.size()));
+        for (size_t j = 0; j < ix.size(); ++j) {
+          AZ.row(j) = Z.row(ix[j]);
+          res[j] = p->b[j] - x[ix[j]];
+        }
+      } else {
+        if (p->A.rows() <= 4 && Z.cols() >= kLowRankMin) {
+          // (a few rows over many free variables, a whole body's CoM or hand:
+          // row by row, Z^T a, without GEMM's packing of Z)
+          AZ.resize(p->A.rows(), Z.cols());
+          for (long r = 0; r < p->A.rows(); ++r) AZ.row(r).noalias() = p->A.row(r) * Z;
+        } else {
+          AZ.noalias() = p->A * Z;
+        }
+        res = p->b;  // (res = b - A x: Eigen accumulates the product onto b)
+        res.noalias() -= p->A * x;
+      }
+      if (p->per_row) Aw.noalias() = AZ.transpose() * p->wrow.asDiagonal();
+      else Aw = AZ.transpose() * p->w;
+      g.noalias() -= Aw * res;
+    }
+  }
+
+  // the complement form of LowRankInverse for a lower level, and g as level_H
+  // computes it: one selection part of scalar weight, its coordinates distinct,
+  // at least as many rows as free variables (so damp()'s test is the PD test of
+  // (S Z)^T (S Z) - s0^2 I = (1 - s0^2) I - C^T C, here on C's nc x nc Gram
+  // matrix: the same eigenvalues), at most 8 coordinates left out.  False (H
+  // untouched): the general path (level_H, damp)
+  bool complement_level(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x,
+                        long m) {
+    if (m < kLowRankMin || parts.size() != 1) return false;
+    const Part &p = *parts[0];
+    if (!p.sel || p.per_row) return false;
+    const std::vector<int> &ix = *p.sel;
+    const long n = Z.rows(), rows = static_cast<long>(ix.size());
+    if (rows < m) return false;
+    mark_.assign(n, 0);
+    for (int i : ix) {
+      if (i < 0 || i >= n || mark_[i]) return false;
+      mark_[i] = 1;
+    }
+    const long nc = n - rows;
+    if (nc > 8) return false;
+    C_.resize(nc, m);
+    for (long i = 0, r = 0; i < n; ++i)
+      if (!mark_[i]) C_.row(r++) = Z.row(i);
+    const double s0 = damp_s0;
+    if (s0 > 0 && damp_lmax > 0) {  // damp(): no damping when every sigma >= s0
+      if (!(1.0 - s0 * s0 > 0)) return false;
+      T_.setIdentity(nc, nc);
+      T_ *= 1.0 - s0 * s0;
+      T_.noalias() -= C_.lazyProduct(C_.transpose());
+      if (nc && !cholesky_lower(T_.data(), nc)) return false;
+    }
+    lf_ok_ = false;
+    if (!complement_inverse(C_, eps, p.w, li_)) return false;
+    // g = eps Z^T x - w (S Z)^T (b - S x) = Z^T (eps x - w S^T (b - S x))
+    u_ = eps * x;
+    for (size_t j = 0; j < ix.size(); ++j) u_[ix[j]] -= p.w * (p.b[j] - x[ix[j]]);
+    g_.noalias() = Z.transpose() * u_;
+    return true;
+  }
+
+  // the row-space form of LowRankInverse for a lower level whose null space
+  // the levels below reuse, and g (level_rows), without forming H: few rows (at
+  // most 8, at most a third of the free variables) that damp()'s QR form proves
+  // well conditioned (every sigma >= s0: no damping), then
+  // add_free_curvature_rows's mu (max diag H from the rows' column sums).
+  // Leaves the factorisation in lf_ (lazy) and the rows' basis in Qr_ as damp()
+  // and the general path do.  False: the general path (level_H, damp)
+  bool rowspace_level(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x,
+                      long m) {
+    const double s0 = damp_s0, lmax = damp_lmax;
+    if (m < kLowRankMin || !(s0 > 0 && lmax > 0)) return false;
+    long rows = 0;
+    for (const Part *p : parts) rows += p->A.rows();
+    if (rows < 1 || rows > 8 || 3 * rows > m) return false;
+    level_rows(parts, Z, x);
+    M_.resize(rows, m);
+    for (size_t i = 0, r = 0; i < n_az_; ++i) {
+      M_.middleRows(r, AZs_[i].rows()) = AZs_[i];
+      r += AZs_[i].rows();
+    }
+    factor_wide_into(lf_, M_, rank_tol, true);
+    lf_ok_ = true;
+    if (lf_.svd || !(lf_.smin_lb >= s0)) return false;
+    lf_.row_basis(Qr_);
+    // max diag H, H = eps I + sum_p AZ_p^T W_p AZ_p
+    double dmax = -kInf;
+    for (long j = 0; j < m; ++j) {
+      double d = eps;
+      for (size_t i = 0; i < n_az_; ++i) {
+        const Part &p = *parts[i];
+        const Mat &AZ = AZs_[i];
+        for (long r = 0; r < AZ.rows(); ++r)
+          d += (p.per_row ? p.wrow[r] : p.w) * AZ(r, j) * AZ(r, j);
+      }
+      dmax = std::max(dmax, d);
+    }
+    const double mu = lf_.n_null() == 0 ? 0.0 : std::max(free_curvature * dmax, lmax * lmax);
+    lr_az_.clear();
+    lr_w_.clear();
+    lr_wrow_.clear();
+    for (size_t i = 0; i < n_az_; ++i) {
+      lr_az_.push_back(&AZs_[i]);
+      lr_w_.push_back(parts[i]->w);
+      lr_wrow_.push_back(parts[i]->per_row ? &parts[i]->wrow : nullptr);
+    }
+    return rowspace_inverse(lr_az_, lr_w_, lr_wrow_, Qr_, eps, mu, li_);
   }
 
   // the rows of the level's blocks in its variables (AZs_), stacked
@@ -664,12 +958,14 @@ class Hierarchy {
 
   // add_free_curvature with N N^T = I - Qr Qr^T (Qr: an orthonormal basis of the
   // rows, the QR form; cheaper when the level has few rows): the same H to rounding
-  void add_free_curvature_rows(Mat &H, const Mat &Qr, long n_free) const {
+  // (returns mu, 0 when none is added)
+  double add_free_curvature_rows(Mat &H, const Mat &Qr, long n_free) const {
     const double fd = damp_s0 > 0 ? damp_lmax * damp_lmax : 0.0;
-    if (n_free == 0 || !(free_curvature > 0 || fd > 0)) return;
+    if (n_free == 0 || !(free_curvature > 0 || fd > 0)) return 0.0;
     const double mu = std::max(free_curvature * H.diagonal().maxCoeff(), fd);
     H.diagonal().array() += mu;
     H.noalias() -= mu * (Qr * Qr.transpose());
+    return mu;
   }
 
   // HierarchicalSolver._first_level
@@ -808,6 +1104,19 @@ class Hierarchy {
   WideFactor own_;  // first_level's
   Mat Qr_, Zt_;  // (workspace)
   bool lf_ok_ = false;
+  // the low-rank forms (LowRankInverse): the level's inverse, the complement
+  // rows C_ and their marks, u_, the row-space form's inputs; H_pending_: H not
+  // formed yet (the complement form), pend_parts_ the level's parts
+  LowRankInverse li_;
+  Mat C_;
+  Vec u_;
+  std::vector<char> mark_;
+  std::vector<const Mat *> lr_az_;
+  std::vector<double> lr_w_;
+  std::vector<const Vec *> lr_wrow_;
+  bool H_pending_ = false, pend_rows_ = false;
+  const std::vector<const Part *> *pend_parts_ = nullptr;
+  Mat M_;
 };
 
 }  // namespace wbc_native
