@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import wbc.native as native
+from tests.native.kkt import kkt_residual
 from wbc.stack import load_stack
 
 
@@ -23,23 +24,6 @@ def _random_qp(rng, m, p):
     up = rng.uniform(0.05, 1.0, p)
     lo[rng.random(p) < 0.1] = -np.inf
     return H, g, R, lo, up
-
-
-def _kkt_residual(H, g, R, lo, up, z, tol=1e-9):
-    """Primal violation, stationarity residual and the worst multiplier sign of
-    ``z``, the multipliers fitted on the rows at a bound (least squares)."""
-    r = R @ z
-    viol = float(max(np.max(lo - r), np.max(r - up), 0.0))
-    at_up = np.isfinite(up) & (np.abs(r - up) <= tol * (1 + np.abs(up)))
-    at_lo = np.isfinite(lo) & (np.abs(r - lo) <= tol * (1 + np.abs(lo)))
-    act = np.flatnonzero(at_up | at_lo)
-    grad = H @ z + g
-    if len(act) == 0:
-        return viol, float(np.max(np.abs(grad))), 0.0
-    lam, *_ = np.linalg.lstsq(R[act].T, -grad, rcond=None)
-    stat = float(np.max(np.abs(R[act].T @ lam + grad)))
-    sign = np.where(at_up[act], 1.0, -1.0) * lam   # >= 0 at the optimum
-    return viol, stat, float(min(np.min(sign), 0.0))
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -55,7 +39,7 @@ def test_exact_qp_is_the_optimum(seed):
         if z is None:      # (gave up: the engine then runs proxsuite)
             continue
         solved += 1
-        viol, stat, sign = _kkt_residual(H, g, R, lo, up, z)
+        viol, stat, sign, _ = kkt_residual(H, g, R, lo, up, z)
         scale = 1.0 + float(np.max(np.abs(g)))
         assert viol < 1e-10 and stat < 1e-8 * scale and sign > -1e-8 * scale, (viol, stat, sign)
         qp = proxsuite.proxqp.dense.QP(m, 0, R.shape[0], False)

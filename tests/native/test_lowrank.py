@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.native.kkt import kkt_residual
 from wbc.native import available
 
 pytestmark = pytest.mark.skipif(not available(), reason="native extension not built")
@@ -108,21 +109,6 @@ def test_complement_form_refuses_a_singular_inner_matrix():
     assert _ext.lowrank_inverse("complement", C, None, 1.0, 0.0, 0.0, np.ones((9, 1))) is None
 
 
-def _kkt(H, g, R, lo, up, z, tol=1e-9):
-    r = R @ z
-    viol = float(max(np.max(lo - r), np.max(r - up), 0.0))
-    at_up = np.isfinite(up) & (np.abs(r - up) <= tol * (1 + np.abs(up)))
-    at_lo = np.isfinite(lo) & (np.abs(r - lo) <= tol * (1 + np.abs(lo)))
-    act = np.flatnonzero(at_up | at_lo)
-    grad = H @ z + g
-    if len(act) == 0:
-        return viol, float(np.max(np.abs(grad))), 0.0, 0
-    lam, *_ = np.linalg.lstsq(R[act].T, -grad, rcond=None)
-    stat = float(np.max(np.abs(R[act].T @ lam + grad)))
-    sign = np.where(at_up[act], 1.0, -1.0) * lam
-    return viol, stat, float(min(np.min(sign), 0.0)), len(act)
-
-
 def test_active_set_on_the_complement_form_is_the_optimum():
     """A posture-like level with the box binding: the active set through the
     complement form satisfies the KKT conditions (computed here) and equals the
@@ -147,7 +133,7 @@ def test_active_set_on_the_complement_form_is_the_optimum():
         if z is None:
             continue
         solved += 1
-        viol, stat, sign, k = _kkt(H, g, R, lo, up, z)
+        viol, stat, sign, k = kkt_residual(H, g, R, lo, up, z)
         binding += k > 0 and np.any((R @ z0 < lo) | (R @ z0 > up))
         scale = 1.0 + float(np.max(np.abs(g)))
         assert viol < 1e-10 and stat < 1e-8 * scale and sign > -1e-8 * scale, (viol, stat, sign)

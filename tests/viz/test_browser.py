@@ -19,10 +19,14 @@ from wbc.viz.live import LiveView
 MIN_ROBOT_PIXELS = 5000
 
 
-def _shot(url: str, path, yellow: tuple[int, int] = (0, 10**9), **kw):
-    """A shot once the page shows the robot with between ``yellow[0]`` and
-    ``yellow[1]`` elbow pixels, within 90 s of wall clock (a loaded 2-core machine
-    takes ~20 s for the live page, a quiet one ~4 s)."""
+def _shot(url: str, path, yellow: tuple[int, int] = (-1, 10**9), **kw):
+    """A shot once the page shows the robot with more than ``yellow[0]`` and
+    fewer than ``yellow[1]`` elbow pixels (by default any number, none too),
+    within 90 s of wall clock (a loaded 2-core machine takes ~20 s for the live
+    page, a quiet one ~4 s).  (The default was (0, ...): at least one yellow
+    pixel, which the replay's page has only while it plays the obstacle's pass;
+    loaded later, it shows the end, β = 1, and the test timed out on a drawn
+    robot.)"""
     def shows(png) -> bool:
         stats = pixel_stats(png)
         return stats.robot > MIN_ROBOT_PIXELS and yellow[0] < stats.yellow < yellow[1]

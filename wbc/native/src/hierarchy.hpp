@@ -617,47 +617,38 @@ class Hierarchy {
       z.setConstant(1, interval_qp(H(0, 0), g[0], R->col(0), *lo, *up));
       return z;
     }
-    if (li) {
-      ++lowrank_solves;
-      li->apply(g, z);
-      z = -z;
+    // from the unconstrained optimum z: exact when no row binds, else the exact
+    // active set through hsolve (out = H^-1 Bt); false: the backend solves it
+    const auto exact = [&](auto &&hsolve) {
       Rz_.noalias() = *R * z;
       bool ok = true;
       for (Eigen::Index i = 0; i < Rz_.size() && ok; ++i)
         ok = Rz_[i] >= (*lo)[i] && Rz_[i] <= (*up)[i];
       if (ok) {  // no constraint binds: exact
         backend->last_iterations = 0;
-        return z;
+        return true;
       }
       if (exact_min_vars > 0 && m >= exact_min_vars &&
-          active_set_qp_with([li](const Mat &Bt, Mat &out) { li->apply(Bt, out); }, z, *R, *lo,
-                             *up, ze_)) {
+          active_set_qp_with(hsolve, z, *R, *lo, *up, ze_)) {
         backend->last_iterations = 0;
         ++exact_solves;
         z = ze_;
-        return z;
+        return true;
       }
+      return false;
+    };
+    if (li) {
+      ++lowrank_solves;
+      li->apply(g, z);
+      z = -z;
+      if (exact([li](const Mat &Bt, Mat &out) { li->apply(Bt, out); })) return z;
       if (H_pending_) {  // (the backend reads H: as the general path builds it)
         level_H(*pend_parts_, Z, x, m);
         if (pend_rows_) add_free_curvature_rows(H_, Qr_, lf_.n_null());
         H_pending_ = false;
       }
     } else if (unconstrained(H, g, z, llt_, exact_min_vars > 0 && m >= exact_min_vars)) {
-      Rz_.noalias() = *R * z;
-      bool ok = true;
-      for (Eigen::Index i = 0; i < Rz_.size() && ok; ++i)
-        ok = Rz_[i] >= (*lo)[i] && Rz_[i] <= (*up)[i];
-      if (ok) {  // no constraint binds: exact
-        backend->last_iterations = 0;
-        return z;
-      }
-      if (exact_min_vars > 0 && m >= exact_min_vars &&
-          active_set_qp(llt_, z, *R, *lo, *up, ze_)) {
-        backend->last_iterations = 0;
-        ++exact_solves;
-        z = ze_;
-        return z;
-      }
+      if (exact([this](const Mat &Bt, Mat &out) { out = llt_.solve(Bt); })) return z;
     }
     try {
       z = backend->solve(k, H, g, R, lo, up, nullptr, nullptr);
