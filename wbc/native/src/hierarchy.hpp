@@ -293,20 +293,19 @@ struct LowRankInverse {
   mutable Mat T_, S_;
 
   // out = H^-1 y
-  void apply(const Vec &y, Vec &out) const {
-    t_.noalias() = U.transpose() * y;
-    s_.noalias() = X * t_;
-    out = a * y;
-    if (project) s_ -= a * t_;
-    out.noalias() += U * s_;
-  }
+  void apply(const Vec &y, Vec &out) const { apply_with(y, out, t_, s_); }
   // out = H^-1 Y (columns)
-  void apply(const Mat &Y, Mat &out) const {
-    T_.noalias() = U.transpose() * Y;
-    S_.noalias() = X * T_;
-    out = a * Y;
-    if (project) S_ -= a * T_;
-    out.noalias() += U * S_;
+  void apply(const Mat &Y, Mat &out) const { apply_with(Y, out, T_, S_); }
+
+ private:
+  // the form above on a vector or a matrix, t and s its r-row work storage
+  template <class M>
+  void apply_with(const M &y, M &out, M &t, M &s) const {
+    t.noalias() = U.transpose() * y;
+    s.noalias() = X * t;
+    out = a * y;
+    if (project) s -= a * t;
+    out.noalias() += U * s;
   }
 };
 
