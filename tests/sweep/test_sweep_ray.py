@@ -124,3 +124,30 @@ def test_an_address_without_a_cluster_is_refused_at_once(tmp_path, capsys):
     assert "--address 127.0.0.1:1: no Ray cluster answers there" in err
     assert "ray start --head" in err
     assert not (out / "runs.jsonl").exists() and not (out / "sweep.json").exists()
+
+
+def test_a_worker_that_imports_another_wbc_is_refused_before_any_run(tmp_path, capsys,
+                                                                   monkeypatch):
+    """Ray puts the driver's working directory first on its workers' path: a
+    sweep started beside another checkout's ``wbc`` (here a copy with one line
+    changed) would run that code in its workers.  It is refused, naming both
+    folders, and no row of the other code is written."""
+    import shutil
+
+    from wbc.sweep import tasks
+
+    other = tmp_path / "other"
+    shutil.copytree(ROOT / "wbc", other / "wbc",
+                    ignore=shutil.ignore_patterns("__pycache__", "build", "*.log"))
+    for d in ("tasks", "robots"):
+        shutil.copytree(ROOT / d, other / d)
+    stages = other / "wbc" / "transport" / "stages.py"
+    stages.write_text(stages.read_text() + "\n# a change\n")
+    f = _write(tmp_path, "1")
+    out = tmp_path / "out"
+    monkeypatch.chdir(other)
+    assert main(["sweep", str(f), "--out", str(out), "--workers", "1"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert f"runs wbc from {other}" in err and f"not this driver's {ROOT}" in err
+    assert tasks.code_id()["root"] == str(ROOT)
+    assert not (out / "runs.jsonl").exists() or not read_rows(out)

@@ -206,6 +206,9 @@ def _run_all(sweep: Sweep, todo: list[tuple[str, int, int]], writer: R.RowWriter
     teach = ray.remote(num_cpus=1, max_retries=1)(tasks.teach)
     carry = ray.remote(num_cpus=1, max_retries=1)(tasks.carry_one)
     root = str(REPO_ROOT)
+    mine = tasks.code_id()
+    # before any run: a worker of another wbc gives its rows for ours
+    _same_code(ray.get(ray.remote(num_cpus=1)(tasks.code_id).remote()), mine, "a Ray worker")
     stages: dict[int, object] = {}               # variant -> its learned stage (a ref)
     scenarios: dict[int, object] = {}            # variant -> its scenario (in the store)
     pending: dict = {}
@@ -228,11 +231,15 @@ def _run_all(sweep: Sweep, todo: list[tuple[str, int, int]], writer: R.RowWriter
                 values = sweep.variants[vi].values
                 try:
                     res = ray.get(ref)
+                except Exception as exc:           # the run raised: its row says why
+                    res = {"error": exc}
+                if "error" in res:
+                    row = R.metric_row(exp, vi, values, seed, error=_error_text(res["error"]))
+                else:
+                    _same_code(res["code"], mine, f"the worker {res['node']}")
                     row = R.metric_row(exp, vi, values, seed, res["metrics"],
                                        seconds=res["seconds"], node=res["node"],
                                        ray_node=res["ray_node"])
-                except Exception as exc:           # the run raised: its row says why
-                    row = R.metric_row(exp, vi, values, seed, error=_error_text(exc))
                 writer.write(row)
                 out.ran += 1
                 done += 1
@@ -242,6 +249,19 @@ def _run_all(sweep: Sweep, todo: list[tuple[str, int, int]], writer: R.RowWriter
         for ref in pending:                        # interrupted: stop what still runs
             with contextlib.suppress(Exception):
                 ray.cancel(ref, force=True)
+
+
+def _same_code(theirs: dict[str, str], mine: dict[str, str], who: str) -> None:
+    """Refuse (:class:`WbcError`) a worker whose :func:`wbc.sweep.tasks.code_id`
+    is not the driver's: its rows would be another code's figures."""
+    if theirs["sha"] == mine["sha"]:
+        return
+    raise WbcError(
+        f"{who} runs wbc from {theirs['root']} (code {theirs['sha'][:10]}), not this "
+        f"driver's {mine['root']} (code {mine['sha'][:10]}); no run of another code is kept. "
+        "Ray puts the folder `wbc sweep` is started in first on its workers' path: start it "
+        "from the checkout it should run (or from outside any), and on a cluster give every "
+        "node the same checkout (docs/sweep.md)")
 
 
 def _worst_runs(sweep: Sweep, folder: Path, out: SweepOutcome, n: int) -> None:

@@ -12,6 +12,7 @@ worst runs.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import socket
 import tempfile
@@ -46,16 +47,46 @@ def teach(data: dict, driver_root: str):
     return stage
 
 
+#: what a worker's results depend on besides the data it is sent: the package's
+#: Python and C++ sources, the stacks and the robot descriptions (globs under the root)
+CODE_FILES = ("wbc/**/*.py", "wbc/native/src/*", "tasks/*.yaml", "robots/*.yaml")
+
+
+_CODE: dict[str, str] = {}
+
+
+def code_id() -> dict[str, str]:
+    """The code this process runs: ``root``, the folder its ``wbc`` was
+    imported from, and ``sha``, a SHA-1 of :data:`CODE_FILES` there (their
+    paths and bytes, in order).  The driver compares it with its own: a worker
+    that imported another ``wbc`` (Ray puts the driver's working directory first
+    on its workers' ``sys.path``; a cluster node with another checkout) would
+    give rows of other code."""
+    if _CODE:                                   # once per process
+        return _CODE
+    import wbc
+
+    root = Path(wbc.__file__).resolve().parents[1]
+    h = hashlib.sha1()
+    for pattern in CODE_FILES:
+        for f in sorted(root.glob(pattern)):
+            if f.is_file():
+                h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+    _CODE.update(root=str(root), sha=h.hexdigest())
+    return _CODE
+
+
 def carry_one(experiment: str, data: dict, driver_root: str, stage, seed: int,
               perception: bool) -> dict[str, Any]:
     """One run: experiment ``experiment``'s carry with partner ``seed``; its
-    metrics, wall time (s) and node."""
+    metrics, wall time (s), node and :func:`code_id`."""
     from wbc.transport.experiments import partner_run
 
     t0 = time.perf_counter()
     _, m = partner_run(experiment, local_scenario(data, driver_root), stage, seed, perception)
     return {"metrics": m, "seconds": time.perf_counter() - t0,
-            "node": f"{socket.gethostname()}:{os.getpid()}", "ray_node": _ray_node()}
+            "node": f"{socket.gethostname()}:{os.getpid()}", "ray_node": _ray_node(),
+            "code": code_id()}
 
 
 def _ray_node() -> str:
