@@ -411,4 +411,29 @@ def run(quick: bool = False) -> dict:
               "median µs: " + ", ".join(f"{k} {v:.1f}" for k, v in nb.items()))
     from wbc.bench import wholebody  # the humanoid case, its own table
     out["wholebody"] = wholebody.run(quick)
+    out["machine"] = machine_reference(out, n)
     return out
+
+
+def machine_reference(out: dict, n: int) -> dict[str, dict[str, float]]:
+    """Beside the p99 / median of the cases that miss issue 15's 2x on this
+    machine, that of a fixed computation of the same median in the same loop
+    (:mod:`wbc.bench.machine`): after the same Python query for ``wbc_paper_*``,
+    back to back for the whole body (its ticks' count).  Prints the rows."""
+    from wbc.bench import machine
+
+    wb = out["wholebody"]
+    cases = {f"wbc_paper_{p}pt": (out[f"wbc_paper_{p}pt"], n, paper_query(p)) for p in (1, 8)}
+    if "wbc_wholebody" in wb:
+        cases["wbc_wholebody"] = (wb["wbc_wholebody"], int(wb["n_ticks"]), None)
+    ref = {}
+    print("the machine's own tail: a fixed matmul (no allocation, one BLAS thread) of each "
+          "case's median, timed in the case's loop; µs, wall")
+    print(f"{'like':22s} {'median':>8s} {'p99':>8s} {'p99/med':>8s}   the case's p99/median")
+    for key, (r, ticks, between) in cases.items():
+        m = machine.fixed_work(r["median_us"], ticks, between)
+        ref[key] = m
+        loop = "after the query" if between else "back to back"
+        print(f"{key:22s} {m['median_us']:8.1f} {m['p99_us']:8.1f} {m['p99/median']:8.2f}   "
+              f"{r['p99_us'] / r['median_us']:.2f}  ({loop}, {ticks} ticks, matmul n={m['n']:.0f})")
+    return ref
