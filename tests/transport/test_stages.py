@@ -362,6 +362,39 @@ def test_send_sends_the_command_and_keeps_a_copy_for_the_next_tick():
     assert robot.sent[1][1] is None
 
 
+def test_send_adds_the_servo_lead_to_what_it_sends_not_to_the_next_ticks_command():
+    from wbc.transport.stages import Send
+
+    class Lead:
+        def __init__(self) -> None:
+            self.calls, self.resets = [], 0
+
+        def __call__(self, q, q_cmd, dq_cmd, weight):
+            self.calls.append((np.array(q), np.array(q_cmd), np.array(dq_cmd), weight))
+            return np.array([0.01, -0.02])
+
+        def reset(self) -> None:
+            self.resets += 1
+
+    robot, lead = Robot([0.0, 0.0]), Lead()
+    send = Send(robot, lead=lead)
+    tick = _tick(q=np.array([0.1, 0.2]), q_cmd=np.array([0.3, 0.4]), dq_cmd=np.array([1.0, 2.0]))
+    tick.ok, tick.beta = True, 0.25
+    send(tick)
+    np.testing.assert_allclose(robot.sent[0][0], [0.31, 0.38])     # θ_d + the lead
+    assert lead.calls[0][3] == 0.75                                 # weighted by 1 - β
+    np.testing.assert_array_equal(tick.q_sent, [0.3, 0.4])         # the next θ_c: θ_d
+    np.testing.assert_array_equal(lead.calls[0][0], [0.1, 0.2])     # at the measured joints
+    bad = _tick(q=np.array([0.1, 0.2]), q_cmd=np.array([0.3, 0.4]), dq_cmd=np.zeros(2))
+    bad.ok = False                                # an unsolved tick: no lead, forgotten
+    send(bad)
+    np.testing.assert_array_equal(robot.sent[1][0], [0.3, 0.4])
+    assert lead.resets == 1 and len(lead.calls) == 1
+    send.stop(tick)                               # the safe stop: no lead either
+    np.testing.assert_array_equal(robot.sent[2][0], [0.1, 0.2])
+    assert lead.resets == 2
+
+
 def test_record_writes_the_tick_as_one_row():
     from wbc.transport.stages import Record
 

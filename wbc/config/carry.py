@@ -152,6 +152,10 @@ class CarryConfig(Strict):
     sag_gain: NonNegative = SAG_GAIN
     #: 1/s, added to ``sag_gain`` on the vertical, times 1 - β (β of the last tick)
     avoid_sag_gain: NonNegative = AVOID_SAG_GAIN
+    #: send the self-motion's acceleration feed-forward with the command, when the
+    #: robot description gives its servos' ``position_gains``
+    #: (:mod:`wbc.control.servo_lead`)
+    servo_lead: bool = True
     #: s, the expected squeeze is ramped in from zero over this (minimum jerk)
     grasp_ramp: NonNegative = 0.5
     #: the admittance's force gain is scaled by this before the cue (the box rests

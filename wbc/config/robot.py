@@ -77,6 +77,9 @@ class RobotConfig(Strict):
     recovery_joints: list[str] = Field(default_factory=list)
     reference_posture: dict[str, JointValue] = Field(default_factory=dict)
     velocity_limits: dict[str, float] = Field(default_factory=dict)
+    #: the joint position servos' stiffness ``Kp`` by joint (N m/rad), where the robot
+    #: publishes it: the carry's self-motion lead uses it (:mod:`wbc.control.servo_lead`)
+    position_gains: dict[str, float] = Field(default_factory=dict)
     collision: dict[str, list[Capsule]] = Field(default_factory=dict)
     #: set by the loader: the folder of the YAML file, for relative paths
     base_dir: Path | None = Field(default=None, exclude=True)
@@ -87,6 +90,15 @@ class RobotConfig(Strict):
         for k, x in v.items():
             if not x > 0:
                 raise ValueError(f"velocity limit of '{k}' must be > 0 rad/s, got {x}")
+        return v
+
+    @field_validator("position_gains")
+    @classmethod
+    def _positive_gains(cls, v: dict[str, float]) -> dict[str, float]:
+        for k, x in v.items():
+            if not (x > 0 and x < float("inf")):
+                raise ValueError(f"position gain of '{k}' must be finite and > 0 N m/rad, "
+                                 f"got {x}")
         return v
 
     _unique = field_validator("controlled_joints", "recovery_joints")(unique_names)

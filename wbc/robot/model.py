@@ -193,6 +193,8 @@ class RobotModel:
                           f"velocity_limits.{k}", v)
             i = self._joint_idx(k, f"velocity_limits.{k}")
             v_max[i:i + self.joints[k].nv] = v
+        for k in config.position_gains:
+            self._joint_idx(k, f"position_gains.{k}")
         bad = ~free & (~np.isfinite(v_max) | (v_max <= 0))
         if np.any(bad):
             self._err("the URDF gives no finite velocity limit; set velocity_limits",

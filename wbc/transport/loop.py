@@ -87,6 +87,7 @@ import numpy as np
 
 from wbc.config.carry import CarryConfig, load_carry_config
 from wbc.control.admittance import AdmittanceController
+from wbc.control.servo_lead import SelfMotionLead
 from wbc.control.wrench_gate import WrenchGate
 from wbc.errors import ConfigError
 from wbc.interface import ObstacleSource, RobotInterface
@@ -223,7 +224,11 @@ class CarryController:
         self._q_prev: np.ndarray | None = None     # θ_c carried from tick to tick
         policy = posture_policy(cfg.posture_reference, cfg.posture_release, self.dt,
                                 self.model.q_ref)
-        self.command = Send(robot, self.model.limits.v_max, self.dt)
+        gains = self.model.config.position_gains
+        lead = (SelfMotionLead(self.model, gains, self.dt, getattr(pose, "frame_id", None),
+                               say=self.log.messages.append)
+                if cfg.servo_lead and gains else None)
+        self.command = Send(robot, self.model.limits.v_max, self.dt, lead)
         self.record = Record(self.log)
         rep = stack.repulsion
         #: the separation supervisor (None when ``config.separation.enabled`` is off,

@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.control.admittance import AdmittanceController, ForceStatus
+from wbc.control.servo_lead import SelfMotionLead
 from wbc.control.wrench_gate import WrenchGate
 from wbc.interface import ObstacleSource, RobotInterface
 from wbc.profiles import min_jerk
@@ -340,8 +341,11 @@ class Solve:
 
 
 class Send:
-    """``"command"``: send ``θ_d`` with ``q'`` as velocity feed-forward; what was
-    sent is the next tick's θ_c (``integrate="command"``).
+    """``"command"``: send ``θ_d`` with ``q'`` as velocity feed-forward; ``θ_d``
+    is the next tick's θ_c (``integrate="command"``).  With a ``lead``
+    (:class:`wbc.control.servo_lead.SelfMotionLead`) the servos get ``θ_d`` plus
+    the self-motion's acceleration feed-forward; the lead is not carried into
+    the next tick's θ_c.
 
     The safe stop (:meth:`stop`) commands the measured joints, reached from the
     last command sent no faster than the joints' velocity limits ``v_max``
@@ -350,16 +354,25 @@ class Send:
     name = "command"
 
     def __init__(self, robot: RobotInterface, v_max: np.ndarray | None = None,
-                 dt: float | None = None) -> None:
+                 dt: float | None = None, lead: SelfMotionLead | None = None) -> None:
         self.robot = robot
         self.v_max = None if v_max is None else np.asarray(v_max, dtype=float)
         self.dt = dt
+        self.lead = lead
         #: the safe stop's command (rad), once sent
         self.stopped_at: np.ndarray | None = None
 
     def __call__(self, tick: Tick) -> None:
-        self.robot.command(tick.q_cmd, tick.dq_cmd)
-        tick.q_sent = np.asarray(tick.q_cmd, dtype=float).copy()
+        q_cmd = np.asarray(tick.q_cmd, dtype=float)
+        if self.lead is not None and tick.ok:
+            # (the avoidance's self-motion: weighted by the repulsion's 1 - β, A29)
+            lead = self.lead(tick.q, q_cmd, tick.dq_cmd, 1.0 - float(tick.beta))
+            self.robot.command(q_cmd + lead, tick.dq_cmd)
+        else:
+            if self.lead is not None:
+                self.lead.reset()
+            self.robot.command(q_cmd, tick.dq_cmd)
+        tick.q_sent = q_cmd.copy()
 
     def stop(self, tick: Tick) -> np.ndarray:
         """The safe stop: hold the measured joints (a step from the last command
@@ -372,6 +385,8 @@ class Send:
                 and np.all(np.isfinite(prev))):
             step = self.v_max * self.dt
             q = prev + np.clip(q - prev, -step, step)
+        if self.lead is not None:
+            self.lead.reset()
         self.robot.command(q)
         self.stopped_at = q.copy()
         return q
