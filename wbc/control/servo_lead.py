@@ -8,7 +8,8 @@ constant speed within a few ms on every joint, but one that *accelerates* it
 trails by about ``e = Kp⁻¹ M(q) q''`` (rad; ``Kp`` the servo's position gains,
 N m/rad, ``M`` the joint-space inertia, kg m², ``q''`` rad/s²).  That trail is
 not the same on every joint: Baxter's ``s0`` (Kp 200 N m/rad, carrying the
-whole arm) trails ~6 mrad per rad/s², its wrist a tenth of it.  So a
+whole arm: ``M`` about 1.9 kg m² at the carry's posture) trails ~9 mrad per
+rad/s², its wrist a twentieth of it.  So a
 self-motion, ``q''`` in the null space of the EE Jacobian, which on paper leaves
 the EE where it is, moves the measured EE: from behind the elbow at 0.3 m/s
 (scenarios/approaches/behind.yaml) the avoidance swung ``s0`` at 1.2 rad/s,
