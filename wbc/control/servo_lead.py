@@ -56,8 +56,8 @@ from wbc.robot.model import RobotModel
 
 
 class SelfMotionLead:
-    """``lead(q, dq_cmd)``: the position offset (rad, the model's velocity space)
-    to add to this tick's command; see the module docstring.
+    """``lead(q, q_cmd, dq_cmd, weight)``: the position offset (rad, the model's
+    velocity space) to add to this tick's command; see the module docstring.
 
     ``gains``: the servos' position gains by joint name (N m/rad), one for every
     controlled joint; ``dt``: the control period (s).  ``say``: where the
