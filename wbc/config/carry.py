@@ -83,6 +83,25 @@ class MonitorConfig(Strict):
     servo_time: PositiveFloat = 0.2
 
 
+class OscillationConfig(Strict):
+    """The squeeze's oscillation guard (:mod:`wbc.control.oscillation`, inside
+    the ``force`` stage): the admittance's force gain lowered while the F/T
+    squeeze oscillates (docs/transport.md, "Session 11")."""
+
+    model_config = ConfigDict(frozen=True)
+
+    #: the guard on (with force control only)
+    enabled: bool = True
+    #: F/T samples in the index (the mean |second difference| of the squeeze)
+    window: Annotated[int, Field(ge=3, le=50)] = 4
+    #: N, the index above which the gain is lowered (to index / I) ...
+    index: PositiveFloat = 3.0
+    #: ... but not below this factor ...
+    floor: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    #: s, ... and it returns to 1 with this time constant
+    release: PositiveFloat = 1.0
+
+
 class LiftConfig(Strict):
     """The lift-off's vertical compliance (:mod:`wbc.transport.lift`, a stage
     ``lift`` after ``force``; docs/transport.md, "The lift-off's vertical
@@ -184,6 +203,8 @@ class CarryConfig(Strict):
     #: the lift-off's vertical compliance (:class:`LiftConfig`): a stage ``lift``
     #: after ``force``, with force control only
     lift: LiftConfig = Field(default_factory=LiftConfig)
+    #: the squeeze's oscillation guard (:class:`OscillationConfig`)
+    oscillation: OscillationConfig = Field(default_factory=OscillationConfig)
 
     @model_validator(mode="after")
     def _servo_below_resync(self) -> CarryConfig:

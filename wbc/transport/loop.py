@@ -87,6 +87,7 @@ import numpy as np
 
 from wbc.config.carry import CarryConfig, load_carry_config
 from wbc.control.admittance import AdmittanceController
+from wbc.control.oscillation import oscillation_guard
 from wbc.control.servo_lead import SelfMotionLead
 from wbc.control.wrench_gate import WrenchGate
 from wbc.errors import ConfigError
@@ -247,7 +248,7 @@ class CarryController:
             *([self.supervisor] if self.supervisor is not None else []),
             Targets(stage, self.dt, cfg.start_time, cfg.grasp_ramp),
             Force(admittance, self.dt, cfg.start_time, cfg.grasp_gain, cfg.grasp_release,
-                  gate=gate),
+                  gate=gate, guard=oscillation_guard(cfg.oscillation)),
             Solve(stack, pose, policy, None if posture is None else TaskReference(posture),
                   cfg.integrate, cfg.sag_gain, cfg.avoid_sag_gain),
             self.command,

@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.control.admittance import AdmittanceController, ForceStatus
+from wbc.control.oscillation import OscillationGuard
 from wbc.control.servo_lead import SelfMotionLead
 from wbc.control.wrench_gate import WrenchGate
 from wbc.interface import ObstacleSource, RobotInterface
@@ -186,14 +187,20 @@ class Force:
     non-finite or spiking one is rejected, treated as missing (it ages the
     sensor: stale, hold, stop) and said in the log; so is every change of the
     sensor's status (stale: holding; fresh again: resuming).
+
+    With a ``guard`` (:class:`wbc.control.oscillation.OscillationGuard`, the
+    loop's default) the gain scale is also multiplied by the guard's factor,
+    lowered while the accepted samples' squeeze oscillates; said in the log.
     """
 
     name = "force"
 
     def __init__(self, admittance: AdmittanceController | None, dt: float,
                  start_time: float = 1.0, grasp_gain: float = 0.5,
-                 grasp_release: float = 0.5, gate: WrenchGate | None = None) -> None:
+                 grasp_release: float = 0.5, gate: WrenchGate | None = None,
+                 guard: OscillationGuard | None = None) -> None:
         self.admittance = admittance
+        self.guard = guard
         self.dt = float(dt)
         self.start_time = float(start_time)
         self.grasp_gain = float(grasp_gain)
@@ -224,12 +231,21 @@ class Force:
                              f"{self._rejected} rejected")
                 self._rejected = 0
                 adm.observe(ws.t, ws.seq, -np.asarray(ws.force))   # robot-on-box
+                if self.guard is not None:
+                    self.guard.observe(ws.squeeze)
             else:
                 if not self._rejected:
                     tick.say(f"F/T sample seq {ws.seq} (t = {ws.t:.3f} s) rejected: {why}; "
                              "treated as missing")
                 self._rejected += 1
-        off = adm.step(t, self.dt, np.array([0.0, 0.0, tick.f_d]), self.gain_scale(t),
+        scale = self.gain_scale(t)
+        if self.guard is not None:
+            was = self.guard.acting
+            scale *= self.guard.step(self.dt)
+            if self.guard.acting and not was:
+                tick.say(f"the squeeze oscillates (index {self.guard.index:.1f} N): force "
+                         f"gain x {self.guard.gain:.2f} while it lasts")
+        off = adm.step(t, self.dt, np.array([0.0, 0.0, tick.f_d]), scale,
                        integrate=t >= self.start_time)        # no integral on the stand
         R = tick.R
         tick.offset = R @ off
