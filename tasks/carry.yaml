@@ -65,7 +65,7 @@ constraints:
     # configuration (baxter_moveit_config/config/joint_limits.yaml) plans
     # trajectories with 0.5-1 rad/s^2.  The carry feeds the avoidance's
     # self-motion's share of that trail forward (CarryConfig.servo_lead,
-    # wbc/control/servo_lead.py; docs/transport.md, "The self-motion's lead").
+    # wbc/control/servo_lead.py; docs/transport.md, "Session 11").
     a_max: {right_s0: 4.0, right_s1: 4.0, right_e0: 4.0, right_e1: 4.0,
             right_w0: 8.0, right_w1: 8.0, right_w2: 8.0}
     braking: true      # stop before the position limits at a_max

@@ -27,8 +27,8 @@ self-motion gets the lead: the EE's own accelerations (the carry, the
 admittance's offset, which moves with the F/T samples) keep the trail they had,
 which the carry's integral on the measured EE corrects; a lead on the whole
 ``q''_c`` followed the admittance's tick-to-tick changes and made the squeeze
-ring (10-15 N of error, partners 1-4; docs/transport.md, "The self-motion's
-lead").  The carry weights it by ``1 - β`` (A29: the repulsion's weight): the
+ring (10-15 N of error, partners 1-4; docs/transport.md, "Session 11").  The
+carry weights it by ``1 - β`` (A29: the repulsion's weight): the
 avoidance's self-motion gets it, the posture recovery's in free space (β = 1;
 slow, K_r = 1 1/s) does not; with it there, generalize's partner 2 went from
 2.2 to 3.1 N at the lift-off.  ``θ_d`` itself is unchanged: the lead is not
