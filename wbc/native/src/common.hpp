@@ -14,6 +14,8 @@
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
+#include <emmintrin.h>  // (SSE2: baseline x86-64)
+
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -68,6 +70,57 @@ inline void clip_into(Vec &x, const Vec &lb, const Vec &ub) {
 }
 
 // ------------------------------------------------------------ linear algebra
+// below this many terms the plain loops keep one running sum in order (a
+// 7-DOF arm's blocks: the same bits as before the partial sums)
+constexpr long kShortDot = 8;
+
+// sum_i a[i] b[i] over n terms with four partial sums (two SSE2 registers of
+// two, baseline x86-64: no AVX): the plain loops' dot products (QR,
+// reflectors) are otherwise bound by the latency of one running sum's
+// additions (the order differs from a single sum by rounding only); fewer than
+// kShortDot terms: one sum in order
+inline double dot4(const double *a, const double *b, long n) {
+  if (n < kShortDot) {
+    double s = 0.0;
+    for (long i = 0; i < n; ++i) s += a[i] * b[i];
+    return s;
+  }
+  __m128d s01 = _mm_setzero_pd(), s23 = _mm_setzero_pd();
+  long i = 0;
+  for (; i + 4 <= n; i += 4) {
+    s01 = _mm_add_pd(s01, _mm_mul_pd(_mm_loadu_pd(a + i), _mm_loadu_pd(b + i)));
+    s23 = _mm_add_pd(s23, _mm_mul_pd(_mm_loadu_pd(a + i + 2), _mm_loadu_pd(b + i + 2)));
+  }
+  double t = 0.0;
+  for (; i < n; ++i) t += a[i] * b[i];
+  const __m128d s = _mm_add_pd(s01, s23);  // (s0 + s2, s1 + s3)
+  return (_mm_cvtsd_f64(s) + _mm_cvtsd_f64(_mm_unpackhi_pd(s, s))) + t;
+}
+
+// y[i] -= s x[i], i < n (two at a time: the same value per entry as the plain loop)
+inline void axpy_sub(double s, const double *x, double *y, long n) {
+  const __m128d sv = _mm_set1_pd(s);
+  long i = 0;
+  for (; i + 2 <= n; i += 2)
+    _mm_storeu_pd(y + i, _mm_sub_pd(_mm_loadu_pd(y + i), _mm_mul_pd(sv, _mm_loadu_pd(x + i))));
+  for (; i < n; ++i) y[i] -= s * x[i];
+}
+
+// x <- (I - tau v v^T) x for one Householder reflector on len entries, v[0] = 1
+// implied and v[1..len) its essential part (SmallQR's layout: ve = v + 1)
+inline void reflect(double tau, const double *ve, double *x, long len) {
+  double s;
+  if (len - 1 < kShortDot) {  // (x[0] first, in order: as before the partial sums)
+    s = x[0];
+    for (long i = 1; i < len; ++i) s += ve[i - 1] * x[i];
+  } else {
+    s = x[0] + dot4(ve, x + 1, len - 1);
+  }
+  s *= tau;
+  x[0] -= s;
+  axpy_sub(s, ve, x + 1, len - 1);
+}
+
 struct SVDResult {
   Mat U;
   Vec s;
@@ -122,8 +175,7 @@ struct SmallQR {
     for (long k = 0; k < m; ++k) {
       double *ck = a + k * n;
       const double c0 = ck[k];
-      double tail = 0.0;
-      for (long i = k + 1; i < n; ++i) tail += ck[i] * ck[i];
+      const double tail = dot4(ck + k + 1, ck + k + 1, n - k - 1);
       double t, beta;
       if (tail <= std::numeric_limits<double>::min()) {  // (Eigen's makeHouseholder)
         t = 0.0;
@@ -133,20 +185,18 @@ struct SmallQR {
         beta = std::sqrt(c0 * c0 + tail);
         if (c0 >= 0.0) beta = -beta;
         const double d = c0 - beta;
-        for (long i = k + 1; i < n; ++i) ck[i] /= d;
+        if (n - k - 1 < kShortDot) {
+          for (long i = k + 1; i < n; ++i) ck[i] /= d;
+        } else {  // (a product, not n - k - 1 divisions)
+          const double inv = 1.0 / d;
+          for (long i = k + 1; i < n; ++i) ck[i] *= inv;
+        }
         t = (beta - c0) / beta;
       }
       ck[k] = beta;
       tau[k] = t;
       if (t == 0.0) continue;
-      for (long j = k + 1; j < m; ++j) {  // H_k on the columns to the right
-        double *cj = a + j * n;
-        double s = cj[k];
-        for (long i = k + 1; i < n; ++i) s += ck[i] * cj[i];
-        s *= t;
-        cj[k] -= s;
-        for (long i = k + 1; i < n; ++i) cj[i] -= s * ck[i];
-      }
+      for (long j = k + 1; j < m; ++j) reflect(t, ck + k + 1, a + j * n + k, n - k);  // H_k on the columns to the right
     }
   }
 
@@ -156,14 +206,7 @@ struct SmallQR {
     if (t == 0.0) return;
     const long n = qr.rows();
     const double *v = qr.data() + k * n;
-    for (long c = 0; c < X.cols(); ++c) {
-      double *x = X.data() + c * n;
-      double s = x[k];
-      for (long i = k + 1; i < n; ++i) s += v[i] * x[i];
-      s *= t;
-      x[k] -= s;
-      for (long i = k + 1; i < n; ++i) x[i] -= s * v[i];
-    }
+    for (long c = 0; c < X.cols(); ++c) reflect(t, v + k + 1, X.data() + c * n + k, n - k);
   }
   // X <- Q X
   void apply_left(Mat &X) const {
@@ -263,6 +306,197 @@ struct WideFactor {
     out = ZQ_.rightCols(qr.rows() - r);
   }
   mutable Mat ZQ_;  // workspace (times_null)
+};
+
+// The levels' null basis Z (n x m, orthonormal columns: the space the levels
+// above leave free), either as its entries (dense) or as the chain of
+// Householder reflectors it is made of (chain), never formed:
+//
+//   Z = P[:, o:],  P = Q_0 diag(I_{o_1}, Q_1) diag(I_{o_2}, Q_2) ...
+//
+// Q_j from the QR of level j's rows in the variables of the levels above
+// (SmallQR of their transpose, (n - o_j) x r_j, r_j reflectors), o_j = r_0 +
+// ... + r_{j-1}: Z Q_j[:, r_j:] is the next level's basis (the same matrix as
+// WideFactor::times_null, to rounding).  Every product the solve takes of Z
+// is P or P^T applied to a few vectors (O(n) a reflector): Z z, Z^T x, A Z
+// (a few rows: P^T on A's rows), Z's rows (P^T e_i), where the dense Z costs
+// its n x m entries per level (the whole body's feet: 38 x 26 from 12
+// reflectors, then two more updates of every entry).  dense() forms it for the
+// paths that read all of it (proxsuite, the general Cholesky path).
+struct NullBasis {
+  long n = 0;
+  bool chain = false;
+  Mat D;  // (dense)
+  struct Link {
+    long off = 0;  // the coordinates of P's columns it acts on: [off, n)
+    Mat V;         // (n - off) x r: SmallQR::qr (its essential parts below the diagonal)
+    Vec tau;
+  };
+  std::vector<Link> links;  // (storage kept from tick to tick: links[0, nl) in use)
+  size_t nl = 0;
+  long o = 0;  // (chain) Z = P[:, o:]
+
+  long rows() const { return n; }
+  long cols() const { return chain ? n - o : D.cols(); }
+
+  void set_dense(const Mat &Z) {
+    chain = false;
+    D = Z;
+    n = Z.rows();
+    d_ok_ = false;
+  }
+  void set_identity(long n_) {
+    chain = false;
+    n = n_;
+    D.setIdentity(n, n);
+    d_ok_ = false;
+  }
+  // Z = Q's last columns, Q of qr (n x r: the first level's rows transposed)
+  void start_chain(const SmallQR &qr) {
+    chain = true;
+    n = qr.rows();
+    nl = 0;
+    o = 0;
+    push(qr);
+  }
+  // Z <- Z Q[:, r:] (qr: the QR of the m x r transpose of a level's rows in Z's m
+  // variables); dense: by the reflectors on Z's columns
+  void push(const SmallQR &qr) {
+    d_ok_ = false;
+    if (!chain) {
+      T_ = D;
+      qr.apply_right(T_);
+      D = T_.rightCols(qr.rows() - qr.cols());
+      return;
+    }
+    if (nl == links.size()) links.emplace_back();
+    Link &L = links[nl++];
+    L.off = o;
+    L.V = qr.qr;
+    L.tau = qr.tau;
+    o += qr.cols();
+  }
+  // Z <- Z N (N: m x k, orthonormal columns): the dense form
+  void times_dense(const Mat &N) {
+    if (chain) {
+      T_.noalias() = dense() * N;
+    } else {
+      T_.noalias() = D * N;
+    }
+    D.swap(T_);
+    chain = false;
+    d_ok_ = false;
+  }
+
+  // X <- P^T X (X: n x k, column-major)
+  void apply_pt(double *X, long k) const {
+    for (size_t j = 0; j < nl; ++j) {
+      const Link &L = links[j];
+      const long len = n - L.off, r = L.V.cols();
+      for (long t = 0; t < r; ++t) {  // (P^T = ... H_1 H_0: H_0 first)
+        const double tau = L.tau[t];
+        if (tau == 0.0) continue;
+        const double *ve = L.V.data() + t * len + t + 1;
+        for (long c = 0; c < k; ++c) reflect(tau, ve, X + c * n + L.off + t, len - t);
+      }
+    }
+  }
+  // X <- P X (X: n x k)
+  void apply_p(double *X, long k) const {
+    for (size_t j = nl; j-- > 0;) {
+      const Link &L = links[j];
+      const long len = n - L.off, r = L.V.cols();
+      for (long t = r; t-- > 0;) {
+        const double tau = L.tau[t];
+        if (tau == 0.0) continue;
+        const double *ve = L.V.data() + t * len + t + 1;
+        for (long c = 0; c < k; ++c) reflect(tau, ve, X + c * n + L.off + t, len - t);
+      }
+    }
+  }
+
+  // out = Z z
+  void times(const Vec &z, Vec &out) const {
+    if (!chain) {
+      out.noalias() = D * z;
+      return;
+    }
+    out.resize(n);
+    out.head(o).setZero();
+    out.tail(n - o) = z;
+    apply_p(out.data(), 1);
+  }
+  // x += Z z
+  void add_times(const Vec &z, Vec &x) const {
+    if (!chain) {
+      x.noalias() += D * z;
+      return;
+    }
+    times(z, w_);
+    x += w_;
+  }
+  // out = Z^T x
+  void tr_times(const Vec &x, Vec &out) const {
+    if (!chain) {
+      out.noalias() = D.transpose() * x;
+      return;
+    }
+    w_ = x;
+    apply_pt(w_.data(), 1);
+    out = w_.tail(n - o);
+  }
+  // out = A Z (A: rows x n)
+  void rows_times(const Mat &A, Mat &out) const {
+    if (!chain) {
+      out.noalias() = A * D;
+      return;
+    }
+    T_ = A.transpose();
+    apply_pt(T_.data(), T_.cols());
+    out = T_.bottomRows(n - o).transpose();
+  }
+  // out = Z's rows at ix (ix.size() x m)
+  void rows_at(const std::vector<long> &ix, Mat &out) const {
+    const long k = static_cast<long>(ix.size());
+    if (!chain) {
+      out.resize(k, D.cols());
+      for (long i = 0; i < k; ++i) out.row(i) = D.row(ix[i]);
+      return;
+    }
+    T_.setZero(n, k);
+    for (long i = 0; i < k; ++i) T_(ix[i], i) = 1.0;
+    apply_pt(T_.data(), k);
+    out = T_.bottomRows(n - o).transpose();
+  }
+  // Z's row i into out (m)
+  void row(long i, double *out) const {
+    const long m = cols();
+    if (!chain) {
+      for (long c = 0; c < m; ++c) out[c] = D(i, c);
+      return;
+    }
+    w_.setZero(n);
+    w_[i] = 1.0;
+    apply_pt(w_.data(), 1);
+    for (long c = 0; c < m; ++c) out[c] = w_[o + c];
+  }
+  // Z's entries (formed once per change of Z)
+  const Mat &dense() const {
+    if (!chain) return D;
+    if (!d_ok_) {
+      const long m = n - o;
+      Dc_.setZero(n, m);
+      for (long c = 0; c < m; ++c) Dc_(o + c, c) = 1.0;
+      apply_p(Dc_.data(), m);
+      d_ok_ = true;
+    }
+    return Dc_;
+  }
+
+ private:
+  mutable Mat T_, Dc_;
+  mutable Vec w_;
+  mutable bool d_ok_ = false;
 };
 
 // factor_wide's conditioning test on A^T = Q R (R: m x m, upper): |R|_F |R^-1|_F
@@ -386,7 +620,8 @@ inline bool cholesky_lower(double *g, long m) {
 // y = (A A^T + c I)^-1 b for a few rows A (m x n): A A^T as the sum of its
 // columns' outer products, Cholesky and the two triangular solves in plain loops
 // (G: workspace; its lower triangle holds L); false when the Cholesky fails
-inline bool small_spd_solve(const Mat &A, double c, const Vec &b, Mat &G, Vec &y) {
+template <class Diag>
+inline bool small_spd_solve_with(const Mat &A, Diag &&c, const Vec &b, Mat &G, Vec &y) {
   const long m = A.rows(), n = A.cols();
   G.setZero(m, m);
   double *g = G.data();
@@ -398,7 +633,7 @@ inline bool small_spd_solve(const Mat &A, double c, const Vec &b, Mat &G, Vec &y
       for (long i = j; i < m; ++i) gj[i] += a[i] * aj;
     }
   }
-  for (long j = 0; j < m; ++j) g[j * m + j] += c;
+  for (long j = 0; j < m; ++j) g[j * m + j] += c(j);
   if (!cholesky_lower(g, m)) return false;  // G = L L^T
   y = b;
   for (long i = 0; i < m; ++i) {  // L y' = b
@@ -413,6 +648,44 @@ inline bool small_spd_solve(const Mat &A, double c, const Vec &b, Mat &G, Vec &y
     y[i] = s / li[i];
   }
   return true;
+}
+// y = (M M^T + diag(c))^-1 b from the QR of M^T (qr: M^T = Q R, m columns):
+// M M^T = R^T R (Q orthonormal), formed from the m x m R in m^3/6 products
+// instead of m^2 n / 2 from M's n columns; false when the Cholesky fails
+inline bool qr_spd_solve(const SmallQR &qr, const Vec &c, const Vec &b, Mat &G, Vec &y) {
+  const long m = qr.cols();
+  G.resize(m, m);
+  const Mat &a = qr.qr;  // (R: its upper triangle)
+  for (long j = 0; j < m; ++j)
+    for (long i = j; i < m; ++i) {  // G(i, j) = sum_{k <= j} R(k, i) R(k, j), j <= i
+      double s = 0.0;
+      for (long k = 0; k <= j; ++k) s += a(k, i) * a(k, j);
+      G(i, j) = s;
+    }
+  for (long j = 0; j < m; ++j) G(j, j) += c[j];
+  double *g = G.data();
+  if (!cholesky_lower(g, m)) return false;
+  y = b;
+  for (long i = 0; i < m; ++i) {  // L y' = b
+    double s = y[i];
+    for (long k = 0; k < i; ++k) s -= g[k * m + i] * y[k];
+    y[i] = s / g[i * m + i];
+  }
+  for (long i = m - 1; i >= 0; --i) {  // L^T y = y'
+    double s = y[i];
+    const double *li = g + i * m;
+    for (long k = i + 1; k < m; ++k) s -= li[k] * y[k];
+    y[i] = s / li[i];
+  }
+  return true;
+}
+
+inline bool small_spd_solve(const Mat &A, double c, const Vec &b, Mat &G, Vec &y) {
+  return small_spd_solve_with(A, [c](long) { return c; }, b, G, y);
+}
+// the same with c_j on the diagonal: y = (A A^T + diag(c))^-1 b
+inline bool small_spd_solve(const Mat &A, const Vec &c, const Vec &b, Mat &G, Vec &y) {
+  return small_spd_solve_with(A, [&c](long j) { return c[j]; }, b, G, y);
 }
 
 // argmin w |A x - b|^2 + eps |x|^2 + sum_i lambda_i^2 (v_i^T x)^2 on the

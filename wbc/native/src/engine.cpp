@@ -133,6 +133,8 @@ class Engine {
   void set_exact_qp(long min_vars) { solver_.exact_min_vars = min_vars; }
   // the lower levels' low-rank solve (hierarchy.hpp: LowRankInverse); off: H's Cholesky
   void set_lowrank(bool on) { solver_.lowrank = on; }
+  // the levels' null basis as its chain of reflectors (common.hpp: NullBasis); off: its entries
+  void set_null_chain(bool on) { solver_.null_chain = on; }
   long lowrank_solves() const { return solver_.lowrank_solves; }
   long exact_solves() const { return solver_.exact_solves; }
 
@@ -1364,7 +1366,8 @@ PYBIND11_MODULE(_wbc_native, m) {
     Vec z0, z;
     li.apply(g, z0);
     z0 = -z0;
-    if (!active_set_qp_with([&li](const Mat &Bt, Mat &o) { li.apply(Bt, o); }, z0, R, lo, up, z))
+    if (!active_set_qp_with([&li](const Mat &Bt, Mat &o) { li.apply(Bt, o); }, z0, MatRows{R}, lo,
+                            up, z))
       return py::none();
     return py::cast(z);
   });
@@ -1385,6 +1388,55 @@ PYBIND11_MODULE(_wbc_native, m) {
     }
     return N;
   });
+  m.def("null_chain", [](const std::vector<Mat> &blocks, bool chain, const Vec &y, const Vec &x,
+                         const Mat &A, const std::vector<long> &ix) {
+    // the null basis Z of the stacked blocks (each m_j x n, world coordinates),
+    // level by level as the solve builds it (block j's rows in the variables of
+    // the levels above, Z_{j-1}, by QR; common.hpp: NullBasis), as the chain of
+    // reflectors or its entries; returns (Z's entries, Z y, Z^T x, A Z, Z's rows
+    // at ix) (tests)
+    NullBasis Z;
+    SmallQR qr;
+    Mat AZ;
+    for (size_t j = 0; j < blocks.size(); ++j) {
+      const Mat &B = blocks[j];
+      if (j == 0) {
+        if (!(B.rows() > 0 && B.rows() < B.cols())) throw py::value_error("block 0 must be wide");
+        qr.compute_transpose(B);
+        if (chain) {
+          Z.start_chain(qr);
+        } else {
+          Mat N;
+          qr.q_cols(B.rows(), B.cols() - B.rows(), N);
+          Z.set_dense(N);
+        }
+        continue;
+      }
+      if (B.cols() != Z.rows() || !(B.rows() > 0 && B.rows() < Z.cols()))
+        throw py::value_error("block " + std::to_string(j) + " must have fewer rows than Z's columns");
+      Z.rows_times(B, AZ);
+      qr.compute_transpose(AZ);
+      Z.push(qr);
+    }
+    if (y.size() != Z.cols() || x.size() != Z.rows() || A.cols() != Z.rows())
+      throw py::value_error("y, x, A: the sizes of Z's columns and rows");
+    for (long i : ix)
+      if (i < 0 || i >= Z.rows()) throw py::value_error("ix out of range");
+    Vec Zy, Ztx, acc = Vec::Ones(Z.rows());
+    Z.times(y, Zy);
+    Z.add_times(y, acc);
+    if (!(acc - Vec::Ones(Z.rows()) - Zy).isZero(1e-12)) throw std::runtime_error("add_times");
+    Z.tr_times(x, Ztx);
+    Mat AZo, rows;
+    Z.rows_times(A, AZo);
+    Z.rows_at(ix, rows);
+    Vec r1(Z.cols());
+    for (size_t k = 0; k < ix.size(); ++k) {  // (row() and rows_at agree)
+      Z.row(ix[k], r1.data());
+      if (!(r1 - rows.row(k).transpose()).isZero(1e-12)) throw std::runtime_error("row");
+    }
+    return py::make_tuple(Mat(Z.dense()), Zy, Ztx, AZo, rows);
+  });
   m.def("pose_set_target", &py_pose_set_target, py::arg("task"), py::arg("pose"),
         py::arg("velocity"));
   m.def("same_model", [](py::handle a, py::handle b) {
@@ -1401,6 +1453,7 @@ PYBIND11_MODULE(_wbc_native, m) {
       .def("set_dt", &Engine::set_dt)
       .def("set_exact_qp", &Engine::set_exact_qp)
       .def("set_lowrank", &Engine::set_lowrank)
+      .def("set_null_chain", &Engine::set_null_chain)
       .def("lowrank_solves", &Engine::lowrank_solves)
       .def_property_readonly("exact_solves", &Engine::exact_solves)
       .def("reset", &Engine::reset)

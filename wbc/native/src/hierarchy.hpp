@@ -178,14 +178,20 @@ inline bool unconstrained(const Mat &H, const Vec &g, Vec &x, Eigen::LLT<Mat> &l
 // 2 p + 10 steps or an active set is degenerate (the caller then runs the QP
 // backend).  Tolerances: 1e-12 relative on the rows and the multipliers.
 //
-// hsolve(Bt, out): out = H^-1 Bt (H's Cholesky, or a LowRankInverse)
-template <class HSolve>
-inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, const Vec &lo,
-                               const Vec &up, Vec &z) {
+// hsolve(Bt, out): out = H^-1 Bt (H's Cholesky, or a LowRankInverse).  R:
+// rows(), cols(), row(i, out) (R's row i into out, cols() values) and
+// times(z, out) (out = R z): MatRows on a matrix, or a NullBasis (the rows of
+// the levels' null basis Z, formed only where a row enters the active set)
+// (rz: when non-null, R z at the optimum, computed for the last test anyway)
+template <class HSolve, class Rows>
+inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Rows &R, const Vec &lo,
+                               const Vec &up, Vec &z, Vec *rz = nullptr) {
   const long p = R.rows(), m = R.cols();
   std::vector<long> act;
   std::vector<signed char> side;  // +1: at up, -1: at lo
-  std::vector<char> in(p, 0);
+  std::vector<char> in(p, 0), got(p, 0);
+  static thread_local Mat rows;  // (R's rows read so far, as columns)
+  rows.resize(m, p);
   Mat B, Bt, HiBt, S;
   Vec c, lam, r;
   z = z0;
@@ -196,8 +202,13 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
       B.resize(k, m);
       c.resize(k);
       for (long i = 0; i < k; ++i) {
-        B.row(i) = R.row(act[i]);
-        c[i] = side[i] > 0 ? up[act[i]] : lo[act[i]];
+        const long j = act[i];
+        if (!got[j]) {
+          R.row(j, rows.col(j).data());
+          got[j] = 1;
+        }
+        B.row(i) = rows.col(j).transpose();
+        c[i] = side[i] > 0 ? up[j] : lo[j];
       }
       Bt = B.transpose();
       hsolve(Bt, HiBt);
@@ -227,7 +238,7 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
     } else {
       z = z0;
     }
-    r.noalias() = R * z;
+    R.times(z, r);
     long add = -1;
     signed char as = 0;
     double av = 0.0;
@@ -246,7 +257,10 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
         as = 1;
       }
     }
-    if (add < 0) return z.allFinite();  // primal and dual feasible: the optimum
+    if (add < 0) {  // primal and dual feasible: the optimum
+      if (rz) rz->swap(r);
+      return z.allFinite();
+    }
     act.push_back(add);
     side.push_back(as);
     in[add] = 1;
@@ -254,11 +268,22 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
   return false;
 }
 
+// a matrix's rows for active_set_qp_with
+struct MatRows {
+  const Mat &R;
+  long rows() const { return R.rows(); }
+  long cols() const { return R.cols(); }
+  void row(long i, double *out) const {
+    for (long c = 0; c < R.cols(); ++c) out[c] = R(i, c);
+  }
+  void times(const Vec &z, Vec &out) const { out.noalias() = R * z; }
+};
+
 // active_set_qp_with on H's Cholesky
 inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &R, const Vec &lo,
                           const Vec &up, Vec &z) {
-  return active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, z0, R, lo,
-                            up, z);
+  return active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, z0,
+                            MatRows{R}, lo, up, z);
 }
 
 // H^-1 of a level's H that is c I plus a term of low rank r (r << m), without
@@ -440,6 +465,10 @@ class Hierarchy {
   static constexpr long kLowRankMin = 8;
   bool lowrank = true;
   long lowrank_solves = 0;
+  // the levels' null basis Z kept as its chain of reflectors where each
+  // level's null space comes from the QR form (NullBasis; false: its entries,
+  // formed level by level; the tests compare the two)
+  bool null_chain = true;
   // SolveInfo.iterations and .residuals (HierarchicalSolver.diagnostics): per
   // solved level the backend's iterations and sqrt(sum w |A x - b|^2) at its x
   bool diagnostics = false;
@@ -460,7 +489,8 @@ class Hierarchy {
     const int last = L - 1;
     Vec &x = x_;
     bool haveX = false, haveZ = false;
-    Mat &Z = Z_, &N = N_;
+    NullBasis &Z = Z_;
+    Mat &N = N_;
     long free_ = n;
     level_us.assign(L + 1, 0.0);
     for (int k = 0; k < L; ++k) {
@@ -475,7 +505,8 @@ class Hierarchy {
       const bool reused = k != last || (min_norm == 1 && rows < free_) || min_norm == 2;
       bool haveN = false, lazyN = false;
       if (!haveZ) {
-        first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN, x);
+        first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN, lazyN,
+                    x);
         haveX = true;
       } else {
         Mat &H = H_;
@@ -516,7 +547,7 @@ class Hierarchy {
           }
         }
         const Vec &z = subproblem(k, H, g, x, Z, cons, true, li);
-        x.noalias() += Z * z;  // (x = x + Z z: Eigen accumulates the product onto x)
+        add_step(Z, z, x);
       }
       clip_into(x, cons.lb, cons.ub);  // the next levels start exactly inside the box
       if (!std::isfinite(x.sum()))
@@ -535,18 +566,14 @@ class Hierarchy {
       }
       if (reused) {
         if (!haveN) N = null_space(stack_rows(parts), rank_tol);
-        if (lazyN) {
-          if (haveZ) {
-            lf_.times_null(Z, Zt_);
-            Z.swap(Zt_);
-          } else {
-            Z = lf_.null_basis();
-          }
+        if (lazyN) {  // (the QR form: Q's last columns, as reflectors)
+          if (haveZ) Z.push(lf_.qr);
+          else if (null_chain) Z.start_chain(lf_.qr);
+          else Z.set_dense(lf_.null_basis());
         } else if (haveZ) {
-          Zt_.noalias() = Z * N;
-          Z.swap(Zt_);
+          Z.times_dense(N);
         } else {
-          Z = N;
+          Z.set_dense(N);
         }
         haveZ = true;
         free_ = Z.cols();
@@ -561,15 +588,16 @@ class Hierarchy {
     if (!haveX) {
       x = Vec::Zero(n);
       clip_into(x, cons.lb, cons.ub);
-      Z = Mat::Identity(n, n);
+      Z.set_identity(n);
       free_ = n;
       haveZ = true;
     }
     if (free_ && min_norm != 0) {
       const Mat I = Mat::Identity(free_, free_);
-      const Vec g = Z.transpose() * x;
+      Vec g;
+      Z.tr_times(x, g);
       const Vec &z = subproblem(L, I, g, x, Z, cons, below);
-      x.noalias() += Z * z;
+      add_step(Z, z, x);
       if (!x.allFinite()) throw NoSolution{"minimum-norm stage: non-finite solution", L, "nan"};
       clip_into(x, cons.lb, cons.ub);
     }
@@ -577,17 +605,27 @@ class Hierarchy {
   }
 
  private:
+  // x += Z z after subproblem (dense Z: Eigen accumulates the product onto x;
+  // the chain: Z z as subproblem's last test of the rows computed it, when it did)
+  void add_step(const NullBasis &Z, const Vec &z, Vec &x) const {
+    if (zz_ok_) x += zz_;
+    else Z.add_times(z, x);
+  }
+
   // HierarchicalSolver._subproblem: min 1/2 z^T H z + g^T z, the hard constraints on x + Z z
   // (below: a level after the first, whose box is Constraints.below's); the
   // result in the solver's z_
   // li: H^-1 in its low-rank form (LowRankInverse) instead of H's Cholesky; with
   // H_pending_, H itself is formed (level_H) only if the QP backend runs
-  const Vec &subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const Mat &Z,
+  const Vec &subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const NullBasis &Z,
                         const Constraints &cons, bool below = false,
                         const LowRankInverse *li = nullptr) {
     const long m = Z.cols();
     const long nz = Z.rows(), ni = cons.n_in();
-    const Mat *R = &Z;
+    // R: the rows the box and the constraint rows bound, x + R z; null: Z's
+    // chain itself (no constraint rows: R = Z, its rows formed where read)
+    const Mat *R = (Z.chain && ni == 0 && m > 1) ? nullptr : &Z.dense();
+    zz_ok_ = false;
     const bool low = below && cons.low;
     // min(lb_low, x) - x and max(ub_low, x) - x, as the reference computes them
     if (low) {
@@ -600,8 +638,8 @@ class Hierarchy {
     const Vec *lo = &lbx_, *up = &ubx_;
     if (ni) {
       R_.resize(nz + ni, m);
-      R_.topRows(nz) = Z;
-      R_.bottomRows(ni) = cons.C * Z;
+      R_.topRows(nz) = *R;
+      R_.bottomRows(ni) = cons.C * *R;
       R = &R_;
       const Vec Cx = cons.C * x;
       lo_.resize(nz + ni);
@@ -619,19 +657,26 @@ class Hierarchy {
     // from the unconstrained optimum z: exact when no row binds, else the exact
     // active set through hsolve (out = H^-1 Bt); false: the backend solves it
     const auto exact = [&](auto &&hsolve) {
-      Rz_.noalias() = *R * z;
+      if (R) Rz_.noalias() = *R * z;
+      else Z.times(z, Rz_);
       bool ok = true;
       for (Eigen::Index i = 0; i < Rz_.size() && ok; ++i)
         ok = Rz_[i] >= (*lo)[i] && Rz_[i] <= (*up)[i];
       if (ok) {  // no constraint binds: exact
         backend->last_iterations = 0;
+        if (!R) {
+          zz_.swap(Rz_);
+          zz_ok_ = true;
+        }
         return true;
       }
       if (exact_min_vars > 0 && m >= exact_min_vars &&
-          active_set_qp_with(hsolve, z, *R, *lo, *up, ze_)) {
+          (R ? active_set_qp_with(hsolve, z, MatRows{*R}, *lo, *up, ze_)
+             : active_set_qp_with(hsolve, z, Z, *lo, *up, ze_, &zz_))) {
         backend->last_iterations = 0;
         ++exact_solves;
         z = ze_;
+        zz_ok_ = !R;
         return true;
       }
       return false;
@@ -649,6 +694,7 @@ class Hierarchy {
     } else if (unconstrained(H, g, z, llt_, exact_min_vars > 0 && m >= exact_min_vars)) {
       if (exact([this](const Mat &Bt, Mat &out) { out = llt_.solve(Bt); })) return z;
     }
+    if (!R) R = &Z.dense();  // (the backend reads R's entries)
     try {
       z = backend->solve(k, H, g, R, lo, up, nullptr, nullptr);
       return z;
@@ -667,7 +713,7 @@ class Hierarchy {
   // a lower level's H = eps I + sum_p AZ_p^T W_p AZ_p and g = eps Z^T x -
   // sum_p AZ_p^T W_p (b_p - A_p x), each part's A Z, residual and weighted rows
   // in AZs_, res_p_, Aw_p_ (m: the free variables, Z's columns)
-  void level_H(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x, long m) {
+  void level_H(const std::vector<const Part *> &parts, const NullBasis &Z, const Vec &x, long m) {
     level_rows(parts, Z, x);
     Mat &H = H_;
     if (m == 1) {
@@ -687,9 +733,21 @@ class Hierarchy {
   }
 
   // level_H's g and each part's A Z, residual and weighted rows, without H
-  void level_rows(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x) {
+  void level_rows(const std::vector<const Part *> &parts, const NullBasis &Zb, const Vec &x) {
     Vec &g = g_;
-    g.noalias() = eps * (Z.transpose() * x);
+    // Z^T x and A Z by the chain's reflectors when the rows are fewer than Z's
+    // columns (each row costs what forming one column of Z costs), else on Z's
+    // entries
+    long need = 0;
+    for (const Part *p : parts) need += p->A.rows();
+    const bool chain = Zb.chain && need < Zb.cols();
+    const Mat &Z = chain ? Zb.D : Zb.dense();
+    if (chain) {
+      Zb.tr_times(x, g);
+      g *= eps;
+    } else {
+      g.noalias() = eps * (Z.transpose() * x);
+    }
     if (AZs_.size() < parts.size()) {  // (per part: sizes kept from tick to tick)
       AZs_.resize(parts.size());
       res_p_.resize(parts.size());
@@ -703,14 +761,19 @@ class Hierarchy {
       Mat &Aw = Aw_p_[i];
       if (p->sel) {
         const std::vector<int> &ix = *p->sel;
-        AZ.resize(static_cast<long>(ix.size()), Z.cols());
         res.resize(static_cast<long>(ix.size()));
-        for (size_t j = 0; j < ix.size(); ++j) {
-          AZ.row(j) = Z.row(ix[j]);
-          res[j] = p->b[j] - x[ix[j]];
+        if (chain) {
+          ix_.assign(ix.begin(), ix.end());
+          Zb.rows_at(ix_, AZ);
+        } else {
+          AZ.resize(static_cast<long>(ix.size()), Z.cols());
+          for (size_t j = 0; j < ix.size(); ++j) AZ.row(j) = Z.row(ix[j]);
         }
+        for (size_t j = 0; j < ix.size(); ++j) res[j] = p->b[j] - x[ix[j]];
       } else {
-        if (p->A.rows() <= 4 && Z.cols() >= kLowRankMin) {
+        if (chain) {
+          Zb.rows_times(p->A, AZ);
+        } else if (p->A.rows() <= 4 && Z.cols() >= kLowRankMin) {
           // (a few rows over many free variables, a whole body's CoM or hand:
           // row by row, Z^T a, without GEMM's packing of Z)
           AZ.resize(p->A.rows(), Z.cols());
@@ -733,7 +796,7 @@ class Hierarchy {
   // (S Z)^T (S Z) - s0^2 I = (1 - s0^2) I - C^T C, here on C's nc x nc Gram
   // matrix: the same eigenvalues), at most 8 coordinates left out.  False (H
   // untouched): the general path (level_H, damp)
-  bool complement_level(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x,
+  bool complement_level(const std::vector<const Part *> &parts, const NullBasis &Z, const Vec &x,
                         long m) {
     if (m < kLowRankMin || parts.size() != 1) return false;
     const Part &p = *parts[0];
@@ -748,9 +811,10 @@ class Hierarchy {
     }
     const long nc = n - rows;
     if (nc > 8) return false;
-    C_.resize(nc, m);
-    for (long i = 0, r = 0; i < n; ++i)
-      if (!mark_[i]) C_.row(r++) = Z.row(i);
+    ix_.clear();
+    for (long i = 0; i < n; ++i)
+      if (!mark_[i]) ix_.push_back(i);
+    Z.rows_at(ix_, C_);
     const double s0 = damp_s0;
     if (s0 > 0 && damp_lmax > 0) {  // damp(): no damping when every sigma >= s0
       if (!(1.0 - s0 * s0 > 0)) return false;
@@ -764,7 +828,7 @@ class Hierarchy {
     // g = eps Z^T x - w (S Z)^T (b - S x) = Z^T (eps x - w S^T (b - S x))
     u_ = eps * x;
     for (size_t j = 0; j < ix.size(); ++j) u_[ix[j]] -= p.w * (p.b[j] - x[ix[j]]);
-    g_.noalias() = Z.transpose() * u_;
+    Z.tr_times(u_, g_);
     return true;
   }
 
@@ -775,7 +839,7 @@ class Hierarchy {
   // add_free_curvature_rows's mu (max diag H from the rows' column sums).
   // Leaves the factorisation in lf_ (lazy) and the rows' basis in Qr_ as damp()
   // and the general path do.  False: the general path (level_H, damp)
-  bool rowspace_level(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x,
+  bool rowspace_level(const std::vector<const Part *> &parts, const NullBasis &Z, const Vec &x,
                       long m) {
     const double s0 = damp_s0, lmax = damp_lmax;
     if (m < kLowRankMin || !(s0 > 0 && lmax > 0)) return false;
@@ -853,6 +917,16 @@ class Hierarchy {
       r += b.rows();
     }
     return M;
+  }
+  static void stack_rows_into(const std::vector<const Part *> &parts, Mat &M) {
+    long total = 0;
+    for (const Part *p : parts) total += p->A.rows();
+    M.resize(total, parts[0]->A.cols());
+    long r = 0;
+    for (const Part *p : parts) {
+      M.middleRows(r, p->A.rows()) = p->A;
+      r += p->A.rows();
+    }
   }
   static Mat stack_rows(const std::vector<const Part *> &parts) {
     if (parts.size() == 1) return parts[0]->A;
@@ -959,10 +1033,12 @@ class Hierarchy {
   }
 
   // HierarchicalSolver._first_level
+  // (lazyN: the null space is lf_'s QR form, N not formed)
   void first_level(int k, const std::vector<const Part *> &parts, bool need_null, bool reused,
                    const WideFactor *given, const Constraints &cons, Mat &N, bool &haveN,
-                   Vec &x) {
+                   bool &lazyN, Vec &x) {
     haveN = false;
+    lazyN = false;
     const Part &p0 = *parts[0];
     const long n = cons.lb.size();
     const bool svd_tried = need_null && parts.size() == 1 && p0.A.rows() < n && !p0.per_row;
@@ -996,23 +1072,31 @@ class Hierarchy {
       long rows = 0;
       for (const Part *pp : parts) rows += pp->A.rows();
       if (rows < n) {
-        const Mat M = stack_rows(parts);
-        factor_wide_into(lf_, M, rank_tol);
+        stack_rows_into(parts, M0_);
+        const Mat &M = M0_;
+        factor_wide_into(lf_, M, rank_tol, null_chain);
         if (!lf_.svd && lf_.smin_lb >= damp_s0) {
           lf_ok_ = true;
           multi = true;
-          Mat G = M * M.transpose();
-          Vec bb(rows);
+          bb_.resize(rows);
+          cd_.resize(rows);
           long r = 0;
           for (const Part *pp : parts) {
             const long m = pp->A.rows();
-            bb.segment(r, m) = pp->b;
-            for (long i = 0; i < m; ++i) G(r + i, r + i) += eps / (pp->per_row ? pp->wrow[i] : pp->w);
+            bb_.segment(r, m) = pp->b;
+            for (long i = 0; i < m; ++i) cd_[r + i] = eps / (pp->per_row ? pp->wrow[i] : pp->w);
             r += m;
           }
-          x = M.transpose() * G.llt().solve(bb);
+          // x = M^T (M M^T + eps W^-1)^-1 b, M M^T = R^T R from the QR
+          if (!qr_spd_solve(lf_.qr, cd_, bb_, G0_, y0_)) {
+            G0_.noalias() = M * M.transpose();
+            G0_.diagonal() += cd_;
+            y0_ = G0_.llt().solve(bb_);
+          }
+          x.noalias() = M.transpose() * y0_;
           if (reused || need_null) {
-            N = lf_.N;
+            if (lf_.lazy) lazyN = true;
+            else N = lf_.N;
             haveN = true;
           }
           if (inside(x, cons)) {
@@ -1066,7 +1150,7 @@ class Hierarchy {
         N = (!svd_tried && lf_ok_) ? Mat(lf_.null_basis()) : null_space(stack_rows(parts), rank_tol);
         haveN = true;
       }
-      add_free_curvature(H, N);
+      add_free_curvature(H, lazyN ? lf_.null_basis() : N);
     }
     if (!svd_tried && !multi) {  // (after the SVD's point: the same point, already outside)
       if (unconstrained(H, g, x, llt_, false) && inside(x, cons)) {
@@ -1079,11 +1163,15 @@ class Hierarchy {
                        rows ? &cons.u : nullptr, &cons.lb, &cons.ub);
   }
 
-  Mat R_, H0_;
-  Vec g0_;
+  Mat R_, H0_, M0_, G0_;
+  Vec g0_, bb_, cd_, y0_;
+  std::vector<long> ix_;
   // solve's and subproblem's workspaces
   Vec x_, g_, res_, dx_, z_, ze_, Rz_, lbx_, ubx_, lo_, up_;
-  Mat Z_, N_, H_;
+  NullBasis Z_;
+  Vec zz_;  // (subproblem: Z z when zz_ok_)
+  bool zz_ok_ = false;
+  Mat N_, H_;
   std::vector<Mat> AZs_, Aw_p_;
   std::vector<Vec> res_p_;
   size_t n_az_ = 0;

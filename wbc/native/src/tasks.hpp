@@ -520,8 +520,14 @@ class ComTask : public MaskedTask {
   }
 
   void terms(Tick &t, Vec &e, Mat &J, Vec &ff) override {
-    const auto &Jc = pinocchio::jacobianCenterOfMass(*t.model, data_, t.q, false);
-    const Vec3 c = data_.com[0];
+    const pinocchio::Model &model = *t.model;
+    Vec3 c;
+    if (model.nvExtended == model.nv) {
+      com_jacobian(model, *t.data, c, J);
+    } else {  // (mimic joints: pinocchio's own pass in the task's data)
+      J = pinocchio::jacobianCenterOfMass(model, data_, t.q, false);
+      c = data_.com[0];
+    }
     if (missing_) {
       static py::handle s_t = intern("target");
       py::object v = numpy_of(c.data(), 3);
@@ -530,14 +536,45 @@ class ComTask : public MaskedTask {
       missing_ = false;
     }
     e = Eigen::Map<const Vec3>(target_.data) - c;
-    J = Jc;
     ff.setZero();
   }
 
  private:
+  // pinocchio::jacobianCenterOfMass's (center-of-mass.hxx) CoM c and its 3 x nv
+  // world Jacobian Jc from the tick's kinematics (d.oMi, and d.J =
+  // computeJointJacobians' oMi S per joint, what that pass forms again) instead
+  // of a second forward pass at q: each body's m_i c_i, summed over the subtrees
+  // from the leaves, column j of Jc += M_sub J_v,j - (M_sub c_sub) x J_w,j, then / M
+  void com_jacobian(const pinocchio::Model &model, const pinocchio::Data &d, Vec3 &c, Mat &Jc) {
+    const int nj = model.njoints;
+    mc_.resize(nj);
+    mass_.resize(nj);
+    mc_[0].setZero();
+    mass_[0] = 0.0;
+    for (int i = 1; i < nj; ++i) {
+      mass_[i] = model.inertias[i].mass();
+      mc_[i].noalias() = mass_[i] * d.oMi[i].act(model.inertias[i].lever());
+    }
+    Jc.setZero(3, model.nv);
+    for (int i = nj - 1; i > 0; --i) {
+      const int parent = model.parents[i];
+      mc_[parent] += mc_[i];
+      mass_[parent] += mass_[i];
+      const int v0 = model.idx_vs[i], jv0 = model.idx_vExtendeds[i], nvi = model.nvs[i];
+      for (int k = 0; k < nvi; ++k) {
+        const auto col = d.J.col(jv0 + k);
+        Jc.col(v0 + k) += mass_[i] * col.template head<3>() - mc_[i].cross(col.template tail<3>());
+      }
+    }
+    c = mc_[0] / mass_[0];
+    Jc /= mass_[0];
+  }
+
   pinocchio::Data data_;
   bool missing_ = false;
   Held target_;
+  std::vector<Vec3> mc_;  // (com_jacobian's workspace)
+  std::vector<double> mass_;
 };
 
 // wbc.tasks.relative.RelativePoseTask: ``frame``'s pose in ``root`` to ``target``
