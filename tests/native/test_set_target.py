@@ -1,8 +1,11 @@
-"""``PoseTask.set_target``'s compiled store (``wbc.tasks.pose._compiled_set_target``,
-installed by :mod:`wbc.native`): what it stores equals what the Python code
-stores, bit for bit; whatever it does not take (not a pin.SE3, a velocity that
-is not a float64 array of 6, a non-finite value, a replaced ``target_velocity``)
-it leaves untouched and hands back to the Python code (which raises on bad input)."""
+"""The compiled per-tick stores (installed by :mod:`wbc.native`):
+``PoseTask.set_target`` (``wbc.tasks.pose._compiled_set_target``),
+``PositionTask.set_target`` (``wbc.tasks.position._compiled_set_target``) and
+``RobotModel.integrate`` (``wbc.robot.model._compiled_integrate``).  What they
+store or return equals what the Python code does, bit for bit; whatever they
+do not take (not a pin.SE3, a value that is not a float64 array of the size, a
+non-finite value, a replaced ``target_velocity``) they leave untouched and hand
+back to the Python code (which raises on bad input)."""
 
 from __future__ import annotations
 
@@ -93,3 +96,94 @@ def test_a_replaced_target_velocity_goes_to_the_python_code(robot):
     assert pose_module._compiled_set_target(task, pin.SE3.Identity(), np.ones(6)) is False
     task.set_target(pin.SE3.Identity(), np.ones(6))          # the Python code stores it
     np.testing.assert_array_equal(task.target_velocity, np.ones(6))
+
+
+# ---------------------------------------------------- PositionTask.set_target
+def test_position_store_is_installed_and_stores_what_the_python_code_stores(robot, monkeypatch):
+    from wbc.tasks import position as position_module
+
+    f = position_module._compiled_set_target
+    assert f is not None
+    rng = np.random.default_rng(11)
+    a, b = wbc.PositionTask(robot), wbc.PositionTask(robot)
+    for k in range(200):
+        p = rng.normal(size=3) * 10.0 ** rng.integers(-300, 300)
+        v = None if k % 3 == 0 else rng.normal(size=3) * 10.0 ** rng.integers(-300, 300)
+        assert f(a, p, v) is True
+        with monkeypatch.context() as m:
+            m.setattr(position_module, "_compiled_set_target", None)
+            b.set_target(p, v)
+        np.testing.assert_array_equal(a.target, b.target)
+        np.testing.assert_array_equal(a.target_velocity, b.target_velocity)
+        assert a.target.dtype == b.target.dtype and a.target.shape == b.target.shape == (3,)
+        assert a.target is not p                    # a copy: the caller's array edited later
+        p[0] = 7.0                                  # changes nothing stored
+        assert a.target[0] == b.target[0]
+    v = np.arange(3.0)
+    assert f(a, np.zeros(3), v)
+    v[0] = 9.0
+    assert a.target_velocity[0] == 0.0              # copied, not held
+    assert f(a, np.zeros(3), a.target_velocity)     # its own array: kept
+    np.testing.assert_array_equal(a.target_velocity, np.arange(3.0))
+    assert f(a, np.arange(6.0)[1:4], None)          # a contiguous view of a longer array
+    np.testing.assert_array_equal(a.target, [1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("position, velocity", [
+    (np.array([0.5, NAN, 0.2]), None),
+    (np.array([0.5, 0.1, INF]), np.zeros(3)),
+    ([0.5, 0.1, 0.2], None),                                 # not an array
+    (np.zeros(3, dtype=np.float32), None),
+    (np.zeros(3).astype(">f8"), None),
+    (np.zeros(6)[::2], None),                                # not C-contiguous
+    (np.zeros(4), None),
+    (np.zeros((1, 3)), None),
+    (np.zeros(3), [0.0] * 3),
+    (np.zeros(3), np.array([0.0, NAN, 0.0])),
+    (np.zeros(3), np.zeros(2)),
+])
+def test_position_store_leaves_what_it_does_not_take_untouched(robot, position, velocity):
+    from wbc.tasks import position as position_module
+
+    task = wbc.PositionTask(robot)
+    task.set_target(np.array([0.5, 0.3, 0.2]), np.ones(3))
+    target = task.target
+    assert position_module._compiled_set_target(task, position, velocity) is False
+    assert task.target is target
+    np.testing.assert_array_equal(task.target, [0.5, 0.3, 0.2])
+    np.testing.assert_array_equal(task.target_velocity, np.ones(3))
+
+
+def test_position_bad_input_still_raises(robot):
+    task = wbc.PositionTask(robot)
+    with pytest.raises(ValueError, match="must be finite"):
+        task.set_target(np.array([0.0, NAN, 0.0]))
+    with pytest.raises(ValueError, match="shape"):
+        task.set_target(np.zeros(4))
+    task.target_velocity = np.zeros(6)[::2]                 # replaced: the Python code stores
+    task.set_target(np.zeros(3), np.ones(3))
+    np.testing.assert_array_equal(task.target_velocity, np.ones(3))
+
+
+# ----------------------------------------------------------- RobotModel.integrate
+def test_integrate_is_pin_integrate_bit_for_bit():
+    from wbc.robot import load_robot
+    from wbc.robot import model as model_module
+    from wbc.bench.wholebody import ROBOT_YAML
+
+    assert model_module._compiled_integrate is not None
+    robot = load_robot(ROBOT_YAML)                          # a free-flyer: not euclidean
+    assert not robot.euclidean
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        q = robot.random_configuration(rng)
+        v = rng.normal(size=robot.nv) * 10.0 ** rng.integers(-8, 2)
+        np.testing.assert_array_equal(robot.integrate(q, v), pin.integrate(robot.model, q, v))
+    q = robot.neutral()
+    assert model_module._compiled_integrate(robot.model, q, np.zeros(robot.nv - 1)) is None
+    assert model_module._compiled_integrate(robot.model, q.astype(np.float32),
+                                            np.zeros(robot.nv)) is None
+    assert model_module._compiled_integrate(robot.model, list(q), np.zeros(robot.nv)) is None
+    assert model_module._compiled_integrate("not a model", q, np.zeros(robot.nv)) is None
+    with pytest.raises(Exception):                          # pin.integrate's own error
+        robot.integrate(q, np.zeros(robot.nv - 1))

@@ -24,6 +24,13 @@ from wbc.tasks.base import MAX_ERROR, Masked, Task, check_max_error, finite_inpu
 from wbc.tasks.frames import Axes, position_terms
 from wbc.tasks.registry import register_task
 
+#: PositionTask.set_target's store in C++ (installed by :mod:`wbc.native` when
+#: its extension is built): ``f(task, position, velocity)`` stores a float64
+#: position of 3 and a velocity of None or a float64 array of 3, all finite,
+#: exactly as the Python code below, and returns True; anything else False,
+#: nothing stored (the Python code then runs).  ~0.3 µs against ~1.6.
+_compiled_set_target = None
+
 
 class PositionTaskConfig(MaskedTaskConfig):
     """``type: position``.  ``frame`` (default the robot's ``ee_frame``), ``point``
@@ -75,6 +82,8 @@ class PositionTask(Masked, Task):
     def set_target(self, position: Sequence[float], velocity: Sequence[float] | None = None
                    ) -> None:
         """Target position (world, m) and its velocity (m/s, default 0)."""
+        if _compiled_set_target is not None and _compiled_set_target(self, position, velocity):
+            return
         target = finite_input(self.name, "the target position", position, (3,))
         if velocity is not None:
             velocity = finite_input(self.name, "the target velocity", velocity, (3,))

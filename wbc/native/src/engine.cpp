@@ -1307,6 +1307,67 @@ static bool py_pose_set_target(py::handle task, py::handle pose, py::handle velo
   return true;
 }
 
+// a float64 C-contiguous array of 3 finite values, or null
+static const double *finite3(py::handle h) {
+  using F64C = py::array_t<double, py::array::c_style>;
+  if (!py::isinstance<F64C>(h)) return nullptr;
+  auto a = py::reinterpret_borrow<py::array>(h);
+  if (a.ndim() != 1 || a.shape(0) != 3) return nullptr;
+  const double *p = static_cast<const double *>(a.data());
+  for (int i = 0; i < 3; ++i)
+    if (!std::isfinite(p[i])) return nullptr;
+  return p;
+}
+
+// PositionTask.set_target's store (wbc.tasks.position._compiled_set_target): a
+// position that is a float64 array of 3 and a velocity of None or a float64
+// array of 3, all finite, stored as the Python code stores them (target a new
+// array of the position's values, target_velocity's values set: 0 without a
+// velocity); True.  Anything else: False, nothing stored (the Python code
+// then runs, and raises on bad input).
+static bool py_position_set_target(py::handle task, py::handle position, py::handle velocity) {
+  static py::handle s_target = intern("target"), s_vel = intern("target_velocity");
+  using F64C = py::array_t<double, py::array::c_style>;
+  const double *p = finite3(position);
+  if (!p) return false;
+  const double *v = nullptr;
+  if (!velocity.is_none() && !(v = finite3(velocity))) return false;
+  PyObject *tv = PyObject_GetAttr(task.ptr(), s_vel.ptr());
+  if (!tv) throw py::error_already_set();
+  py::object tv_obj = py::reinterpret_steal<py::object>(tv);
+  if (!py::isinstance<F64C>(tv_obj)) return false;
+  auto ta = py::reinterpret_borrow<py::array>(tv_obj);
+  if (ta.ndim() != 1 || ta.shape(0) != 3 || !ta.writeable()) return false;
+  py::array_t<double> target(3);
+  double *t = target.mutable_data();
+  for (int i = 0; i < 3; ++i) t[i] = p[i];
+  if (PyObject_SetAttr(task.ptr(), s_target.ptr(), target.ptr()) != 0)
+    throw py::error_already_set();
+  double *d = static_cast<double *>(ta.mutable_data());
+  double tmp[3];  // (velocity may be target_velocity itself)
+  for (int i = 0; i < 3; ++i) tmp[i] = v ? v[i] : 0.0;
+  for (int i = 0; i < 3; ++i) d[i] = tmp[i];
+  return true;
+}
+
+// RobotModel.integrate's pin.integrate(model, q, v) (wbc.robot.model._compiled_integrate):
+// the same pinocchio::integrate into a new array of nq, when q (nq) and v (nv)
+// are float64 C-contiguous arrays of the model's sizes; None for anything else
+// (pin.integrate then runs, and raises on bad input)
+static py::object py_integrate(py::handle model, py::handle q, py::handle v) {
+  using F64C = py::array_t<double, py::array::c_style>;
+  const pinocchio::Model *m = py_model(model.ptr());
+  if (!m || !py::isinstance<F64C>(q) || !py::isinstance<F64C>(v)) return py::none();
+  auto qa = py::reinterpret_borrow<py::array>(q), va = py::reinterpret_borrow<py::array>(v);
+  if (qa.ndim() != 1 || qa.shape(0) != m->nq || va.ndim() != 1 || va.shape(0) != m->nv)
+    return py::none();
+  py::array_t<double> out(m->nq);
+  Eigen::Map<Vec> o(out.mutable_data(), m->nq);
+  pinocchio::integrate(*m, Eigen::Map<const Vec>(static_cast<const double *>(qa.data()), m->nq),
+                       Eigen::Map<const Vec>(static_cast<const double *>(va.data()), m->nv), o);
+  return std::move(out);
+}
+
 }  // namespace wbc_native
 
 PYBIND11_MODULE(_wbc_native, m) {
@@ -1437,6 +1498,9 @@ PYBIND11_MODULE(_wbc_native, m) {
     }
     return py::make_tuple(Mat(Z.dense()), Zy, Ztx, AZo, rows);
   });
+  m.def("position_set_target", &py_position_set_target, py::arg("task"), py::arg("position"),
+        py::arg("velocity"));
+  m.def("integrate", &py_integrate, py::arg("model"), py::arg("q"), py::arg("v"));
   m.def("pose_set_target", &py_pose_set_target, py::arg("task"), py::arg("pose"),
         py::arg("velocity"));
   m.def("same_model", [](py::handle a, py::handle b) {
