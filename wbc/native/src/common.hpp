@@ -416,7 +416,8 @@ struct NullBasis {
   }
 
   // out = Z z
-  void times(const Vec &z, Vec &out) const {
+  template <class V>
+  void times(const V &z, Vec &out) const {
     if (!chain) {
       out.noalias() = D * z;
       return;

@@ -181,44 +181,60 @@ inline bool unconstrained(const Mat &H, const Vec &g, Vec &x, Eigen::LLT<Mat> &l
 // hsolve(Bt, out): out = H^-1 Bt (H's Cholesky, or a LowRankInverse).  R:
 // rows(), cols(), row(i, out) (R's row i into out, cols() values) and
 // times(z, out) (out = R z): MatRows on a matrix, or a NullBasis (the rows of
-// the levels' null basis Z, formed only where a row enters the active set)
-// (rz: when non-null, R z at the optimum, computed for the last test anyway)
+// the levels' null basis Z, formed only where a row enters the active set).
+// Each row j, when it first enters, gives h_j = H^-1 R_j^T and R h_j, kept:
+// the Schur complement's entries are R_i h_j, and z = z0 - sum_i h_i lam_i,
+// R z = R z0 - sum_i (R h_i) lam_i, so a step costs no product with R or H^-1
+// (rz0: R z0 when the caller has it; rz: when non-null, R z at the optimum)
 template <class HSolve, class Rows>
 inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Rows &R, const Vec &lo,
-                               const Vec &up, Vec &z, Vec *rz = nullptr) {
+                               const Vec &up, Vec &z, Vec *rz = nullptr,
+                               const Vec *rz0 = nullptr) {
   const long p = R.rows(), m = R.cols();
   std::vector<long> act;
   std::vector<signed char> side;  // +1: at up, -1: at lo
   std::vector<char> in(p, 0), got(p, 0);
-  static thread_local Mat rows;  // (R's rows read so far, as columns)
-  rows.resize(m, p);
-  Mat B, Bt, HiBt, S;
-  Vec c, lam, r;
+  // (workspaces kept from call to call: h_j and R h_j as columns j)
+  static thread_local Mat Hc, RHc, Rj, Hj, S;
+  static thread_local Vec Rz0, r, lam, rj;
+  Hc.resize(m, p);
+  RHc.resize(p, p);
+  if (rz0) {
+    Rz0 = *rz0;
+  } else {
+    R.times(z0, Rz0);
+  }
   z = z0;
   for (long it = 0; it < 2 * p + 10; ++it) {
     const long k = static_cast<long>(act.size());
     if (k > m) return false;
     if (k) {
-      B.resize(k, m);
-      c.resize(k);
+      S.resize(k, k);
+      lam.resize(k);
       for (long i = 0; i < k; ++i) {
-        const long j = act[i];
-        if (!got[j]) {
-          R.row(j, rows.col(j).data());
-          got[j] = 1;
-        }
-        B.row(i) = rows.col(j).transpose();
-        c[i] = side[i] > 0 ? up[j] : lo[j];
+        const long ai = act[i];
+        for (long l = 0; l <= i; ++l) S(i, l) = RHc(ai, act[l]);  // R_i H^-1 R_l^T (lower)
+        lam[i] = Rz0[ai] - (side[i] > 0 ? up[ai] : lo[ai]);
       }
-      Bt = B.transpose();
-      hsolve(Bt, HiBt);
-      S.noalias() = B * HiBt;
-      Eigen::LLT<Mat> sl(S);
-      if (sl.info() != Eigen::Success) return false;
-      lam = sl.solve(B * z0 - c);
+      if (!cholesky_lower(S.data(), k)) return false;
+      const double *L = S.data();
+      for (long i = 0; i < k; ++i) {  // S lam = B z0 - c: L y = ., L^T lam = y
+        double t = lam[i];
+        for (long l = 0; l < i; ++l) t -= L[l * k + i] * lam[l];
+        lam[i] = t / L[i * k + i];
+      }
+      for (long i = k - 1; i >= 0; --i) {
+        double t = lam[i];
+        for (long l = i + 1; l < k; ++l) t -= L[i * k + l] * lam[l];
+        lam[i] = t / L[i * k + i];
+      }
       if (!lam.allFinite()) return false;
       z = z0;
-      z.noalias() -= HiBt * lam;
+      r = Rz0;
+      for (long i = 0; i < k; ++i) {
+        z.noalias() -= lam[i] * Hc.col(act[i]);
+        r.noalias() -= lam[i] * RHc.col(act[i]);
+      }
       const double lmax = lam.cwiseAbs().maxCoeff();
       long worst = -1;
       double wv = -1e-12 * (1.0 + lmax);
@@ -237,8 +253,8 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Rows &R, co
       }
     } else {
       z = z0;
+      r = Rz0;
     }
-    R.times(z, r);
     long add = -1;
     signed char as = 0;
     double av = 0.0;
@@ -261,6 +277,15 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Rows &R, co
       if (rz) rz->swap(r);
       return z.allFinite();
     }
+    if (!got[add]) {  // h_j = H^-1 R_j^T and R h_j
+      Rj.resize(m, 1);
+      R.row(add, Rj.data());
+      hsolve(Rj, Hj);
+      Hc.col(add) = Hj.col(0);
+      R.times(Hc.col(add), rj);
+      RHc.col(add) = rj;
+      got[add] = 1;
+    }
     act.push_back(add);
     side.push_back(as);
     in[add] = 1;
@@ -276,7 +301,10 @@ struct MatRows {
   void row(long i, double *out) const {
     for (long c = 0; c < R.cols(); ++c) out[c] = R(i, c);
   }
-  void times(const Vec &z, Vec &out) const { out.noalias() = R * z; }
+  template <class V>
+  void times(const V &z, Vec &out) const {
+    out.noalias() = R * z;
+  }
 };
 
 // active_set_qp_with on H's Cholesky
@@ -671,8 +699,8 @@ class Hierarchy {
         return true;
       }
       if (exact_min_vars > 0 && m >= exact_min_vars &&
-          (R ? active_set_qp_with(hsolve, z, MatRows{*R}, *lo, *up, ze_)
-             : active_set_qp_with(hsolve, z, Z, *lo, *up, ze_, &zz_))) {
+          (R ? active_set_qp_with(hsolve, z, MatRows{*R}, *lo, *up, ze_, nullptr, &Rz_)
+             : active_set_qp_with(hsolve, z, Z, *lo, *up, ze_, &zz_, &Rz_))) {
         backend->last_iterations = 0;
         ++exact_solves;
         z = ze_;
