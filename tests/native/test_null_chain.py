@@ -26,19 +26,26 @@ def _rows(rng, r: int, n: int, spread: float) -> np.ndarray:
     return U @ np.diag(np.geomspace(1.0, 1.0 / spread, r)) @ V.T
 
 
-@pytest.mark.parametrize("n, sizes, spread", [
-    (38, [12, 2, 3], 1.0),      # the whole body: feet, CoM, hand
-    (38, [12, 2, 3], 300.0),    # ill-conditioned blocks
-    (14, [6, 2, 1], 30.0),      # both arms
-    (20, [3, 1, 4, 2], 10.0),   # four levels
-    (9, [1, 1], 1.0),           # one row a level
+@pytest.mark.parametrize("n, sizes, spread, zero_tail", [
+    (38, [12, 2, 3], 1.0, 0),      # the whole body: feet, CoM, hand
+    (38, [12, 2, 3], 1.0, 20),     # the feet as they are: no torso, arms or head columns
+    (38, [12, 2, 3], 300.0, 20),   # ill-conditioned blocks
+    (14, [6, 2, 1], 30.0, 0),      # both arms
+    (20, [3, 1, 4, 2], 10.0, 5),   # four levels
+    (9, [1, 1], 1.0, 0),           # one row a level
 ])
-def test_chain_products_equal_numpy_on_its_basis(n: int, sizes: list[int], spread: float):
+def test_chain_products_equal_numpy_on_its_basis(n: int, sizes: list[int], spread: float,
+                                                 zero_tail: int):
+    """zero_tail: the first block's last columns zero (SmallQR's reflectors then
+    end where its rows do: applied on fewer entries, the same basis)."""
     from wbc.native import _ext
 
-    rng = np.random.default_rng(n * 10 + len(sizes) + int(spread))
+    rng = np.random.default_rng(n * 10 + len(sizes) + int(spread) + zero_tail)
     for _ in range(10):
         blocks = [_rows(rng, r, n, spread) * rng.uniform(0.2, 5.0) for r in sizes]
+        if zero_tail:
+            blocks[0][:, n - zero_tail:] = 0.0
+            blocks[0][:, rng.integers(0, n - zero_tail)] = 0.0   # (and one zero column inside)
         m = n - sum(sizes)
         y, x = rng.standard_normal(m), rng.standard_normal(n)
         A = rng.standard_normal((3, n))

@@ -39,3 +39,25 @@ def test_wy_and_reflector_sweep_give_the_same_basis():
     # not only the subspace: the same basis vectors (Q's last columns), to rounding
     np.testing.assert_allclose(_ext.qr_null_basis(A, True), _ext.qr_null_basis(A, False),
                                atol=1e-13)
+
+
+@pytest.mark.parametrize("wy", [True, False])
+def test_null_basis_with_zero_trailing_columns(wy: bool):
+    """A block whose last columns are zero (the whole body's feet: the torso, arms
+    and head, 20 of 38): the reflectors stop where its rows do; the basis is
+    still orthonormal, spans the null space, and holds the zero columns' unit
+    vectors."""
+    from wbc.native import _ext
+
+    rng = np.random.default_rng(12)
+    for m, n, z in [(12, 38, 20), (6, 7, 1), (3, 30, 26), (4, 12, 8)]:
+        A = rng.standard_normal((m, n))
+        A[:, n - z:] = 0.0
+        N = _ext.qr_null_basis(A, wy)
+        np.testing.assert_allclose(N.T @ N, np.eye(n - m), atol=1e-13)
+        np.testing.assert_allclose(A @ N, 0.0, atol=1e-13 * np.abs(A).max() * n)
+        _, _, Vt = np.linalg.svd(A)
+        V0 = Vt[m:].T
+        np.testing.assert_allclose(N @ N.T, V0 @ V0.T, atol=1e-12)
+        P = N @ N.T                                 # e_i (i >= n - z) lies in the null space
+        np.testing.assert_allclose(P[n - z:, n - z:], np.eye(z), atol=1e-13)

@@ -97,6 +97,23 @@ inline double dot4(const double *a, const double *b, long n) {
   return (_mm_cvtsd_f64(s) + _mm_cvtsd_f64(_mm_unpackhi_pd(s, s))) + t;
 }
 
+// whether the n values at a are all finite (Eigen's allFinite, whose test per
+// entry branches): x - x is 0 for a finite x and NaN for an inf or a NaN, so a
+// sum of them is 0 exactly when every entry is finite (four independent sums)
+inline bool all_finite(const double *a, long n) {
+  __m128d s0 = _mm_setzero_pd(), s1 = _mm_setzero_pd();
+  long i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const __m128d x0 = _mm_loadu_pd(a + i), x1 = _mm_loadu_pd(a + i + 2);
+    s0 = _mm_add_pd(s0, _mm_sub_pd(x0, x0));
+    s1 = _mm_add_pd(s1, _mm_sub_pd(x1, x1));
+  }
+  double t = 0.0;
+  for (; i < n; ++i) t += a[i] - a[i];
+  const __m128d s = _mm_add_pd(s0, s1);
+  return (_mm_cvtsd_f64(s) + _mm_cvtsd_f64(_mm_unpackhi_pd(s, s)) + t) == 0.0;
+}
+
 // y[i] -= s x[i], i < n (two at a time: the same value per entry as the plain loop)
 inline void axpy_sub(double s, const double *x, double *y, long n) {
   const __m128d sv = _mm_set1_pd(s);
@@ -159,6 +176,11 @@ inline Mat null_space(const Mat &M, double tol) {
 struct SmallQR {
   Mat qr;   // n x m
   Vec tau;  // m
+  // X's rows from h on are zero (A's last n - h columns: a whole body's feet
+  // do not move the torso, arms and head, 20 of its 38 coordinates), so every
+  // reflector's essential part is zero there too: the reflectors are applied
+  // on their first h - k entries only (the same values: the rest adds zeros)
+  long h = 0;
   mutable Vec w_;  // workspace (apply_right)
 
   long rows() const { return qr.rows(); }
@@ -169,13 +191,23 @@ struct SmallQR {
     const long m = A.rows(), n = A.cols();
     qr.resize(n, m);
     tau.resize(m);
+    h = m;
+    for (long i = n - 1; i >= m; --i) {  // (A's last nonzero column; NaN counts as nonzero)
+      const double *ai = A.data() + i * m;
+      bool zero = true;
+      for (long j = 0; j < m && zero; ++j) zero = ai[j] == 0.0;
+      if (!zero) {
+        h = i + 1;
+        break;
+      }
+    }
     for (long j = 0; j < m; ++j)
       for (long i = 0; i < n; ++i) qr(i, j) = A(j, i);
     double *a = qr.data();
     for (long k = 0; k < m; ++k) {
       double *ck = a + k * n;
       const double c0 = ck[k];
-      const double tail = dot4(ck + k + 1, ck + k + 1, n - k - 1);
+      const double tail = dot4(ck + k + 1, ck + k + 1, h - k - 1);
       double t, beta;
       if (tail <= std::numeric_limits<double>::min()) {  // (Eigen's makeHouseholder)
         t = 0.0;
@@ -185,18 +217,18 @@ struct SmallQR {
         beta = std::sqrt(c0 * c0 + tail);
         if (c0 >= 0.0) beta = -beta;
         const double d = c0 - beta;
-        if (n - k - 1 < kShortDot) {
-          for (long i = k + 1; i < n; ++i) ck[i] /= d;
-        } else {  // (a product, not n - k - 1 divisions)
+        if (h - k - 1 < kShortDot) {
+          for (long i = k + 1; i < h; ++i) ck[i] /= d;
+        } else {  // (a product, not h - k - 1 divisions)
           const double inv = 1.0 / d;
-          for (long i = k + 1; i < n; ++i) ck[i] *= inv;
+          for (long i = k + 1; i < h; ++i) ck[i] *= inv;
         }
         t = (beta - c0) / beta;
       }
       ck[k] = beta;
       tau[k] = t;
       if (t == 0.0) continue;
-      for (long j = k + 1; j < m; ++j) reflect(t, ck + k + 1, a + j * n + k, n - k);  // H_k on the columns to the right
+      for (long j = k + 1; j < m; ++j) reflect(t, ck + k + 1, a + j * n + k, h - k);  // H_k on the columns to the right
     }
   }
 
@@ -206,7 +238,7 @@ struct SmallQR {
     if (t == 0.0) return;
     const long n = qr.rows();
     const double *v = qr.data() + k * n;
-    for (long c = 0; c < X.cols(); ++c) reflect(t, v + k + 1, X.data() + c * n + k, n - k);
+    for (long c = 0; c < X.cols(); ++c) reflect(t, v + k + 1, X.data() + c * n + k, h - k);
   }
   // X <- Q X
   void apply_left(Mat &X) const {
@@ -221,10 +253,10 @@ struct SmallQR {
       if (t == 0.0) continue;
       const double *v = qr.data() + k * n;
       w_ = Z.col(k);
-      for (long i = k + 1; i < n; ++i) w_ += v[i] * Z.col(i);
+      for (long i = k + 1; i < h; ++i) w_ += v[i] * Z.col(i);
       w_ *= t;
       Z.col(k) -= w_;
-      for (long i = k + 1; i < n; ++i) Z.col(i) -= v[i] * w_;
+      for (long i = k + 1; i < h; ++i) Z.col(i) -= v[i] * w_;
     }
   }
   // Q's columns [c0, c0 + k), into out (n x k)
@@ -328,9 +360,10 @@ struct NullBasis {
   bool chain = false;
   Mat D;  // (dense)
   struct Link {
-    long off = 0;  // the coordinates of P's columns it acts on: [off, n)
+    long off = 0;  // the coordinates of P's columns it acts on: [off, off + h)
     Mat V;         // (n - off) x r: SmallQR::qr (its essential parts below the diagonal)
     Vec tau;
+    long h = 0;    // SmallQR::h: the reflectors are zero from there on
   };
   std::vector<Link> links;  // (storage kept from tick to tick: links[0, nl) in use)
   size_t nl = 0;
@@ -374,6 +407,7 @@ struct NullBasis {
     L.off = o;
     L.V = qr.qr;
     L.tau = qr.tau;
+    L.h = qr.h;
     o += qr.cols();
   }
   // Z <- Z N (N: m x k, orthonormal columns): the dense form
@@ -397,7 +431,7 @@ struct NullBasis {
         const double tau = L.tau[t];
         if (tau == 0.0) continue;
         const double *ve = L.V.data() + t * len + t + 1;
-        for (long c = 0; c < k; ++c) reflect(tau, ve, X + c * n + L.off + t, len - t);
+        for (long c = 0; c < k; ++c) reflect(tau, ve, X + c * n + L.off + t, L.h - t);
       }
     }
   }
@@ -410,7 +444,7 @@ struct NullBasis {
         const double tau = L.tau[t];
         if (tau == 0.0) continue;
         const double *ve = L.V.data() + t * len + t + 1;
-        for (long c = 0; c < k; ++c) reflect(tau, ve, X + c * n + L.off + t, len - t);
+        for (long c = 0; c < k; ++c) reflect(tau, ve, X + c * n + L.off + t, L.h - t);
       }
     }
   }
@@ -468,6 +502,19 @@ struct NullBasis {
     for (long i = 0; i < k; ++i) T_(ix[i], i) = 1.0;
     apply_pt(T_.data(), k);
     out = T_.bottomRows(n - o).transpose();
+  }
+  // the same rows as columns: out = (Z's rows at ix)^T (m x ix.size())
+  void cols_at(const std::vector<long> &ix, Mat &out) const {
+    const long k = static_cast<long>(ix.size());
+    if (!chain) {
+      out.resize(D.cols(), k);
+      for (long i = 0; i < k; ++i) out.col(i) = D.row(ix[i]).transpose();
+      return;
+    }
+    T_.setZero(n, k);
+    for (long i = 0; i < k; ++i) T_(ix[i], i) = 1.0;
+    apply_pt(T_.data(), k);
+    out = T_.bottomRows(n - o);
   }
   // Z's row i into out (m)
   void row(long i, double *out) const {
@@ -531,7 +578,7 @@ inline void factor_wide_into(WideFactor &f, const Mat &A, double rank_tol, bool 
   const long m = A.rows(), n = A.cols();
   f.lazy = false;
   f.n_ok = false;
-  if (m > 0 && m < n && A.allFinite()) {
+  if (m > 0 && m < n && all_finite(A.data(), A.size())) {
     // A^T = Q R; the singular values of A are R's.  cond(R) <= |R|_F |R^-1|_F
     // (which overestimates it by at most m): below 1e3, A is full rank and well
     // conditioned, and Q's last n - m columns span its null space.

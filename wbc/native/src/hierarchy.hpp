@@ -412,24 +412,42 @@ inline bool rowspace_inverse(const std::vector<const Mat *> &AZ, const std::vect
   return true;
 }
 
-// the complement-of-a-selection form (see LowRankInverse): C the nc x m rows of
-// the orthonormal null basis at the coordinates the selection leaves out, w its
-// weight; false when (c/w) I - C C^T is not positive definite
-inline bool complement_inverse(const Mat &C, double eps, double w, LowRankInverse &out) {
-  const long nc = C.rows();
+// the complement-of-a-selection form (see LowRankInverse) from Ct = C^T (m x
+// nc: C the nc rows of the orthonormal null basis at the coordinates the
+// selection leaves out) and its Gram matrix G = C C^T (nc x nc, its lower
+// triangle read), w the selection's weight; false when (c/w) I - C C^T is not
+// positive definite
+inline bool complement_inverse_t(const Mat &Ct, const Mat &G, double eps, double w,
+                                 LowRankInverse &out) {
+  const long nc = Ct.cols();
   const double c = eps + w;
   if (!(w > 0 && c > 0)) return false;
   static thread_local Mat M;
-  M.setIdentity(nc, nc);
-  M *= c / w;
-  M.noalias() -= C.lazyProduct(C.transpose());
+  M = -G;
+  M.diagonal().array() += c / w;
   Mat &X = out.X;
   if (!small_spd_inverse(M, X)) return false;
   out.a = 1.0 / c;
   X *= out.a;
-  out.U = C.transpose();
+  out.U = Ct;
   out.project = false;
   return true;
+}
+
+// G = Ct^T Ct (k x k, both triangles) from the k contiguous columns of Ct
+inline void gram_cols(const Mat &Ct, Mat &G) {
+  const long m = Ct.rows(), k = Ct.cols();
+  G.resize(k, k);
+  for (long i = 0; i < k; ++i)
+    for (long l = 0; l <= i; ++l) G(i, l) = G(l, i) = dot4(Ct.col(i).data(), Ct.col(l).data(), m);
+}
+
+// the same from C (nc x m)
+inline bool complement_inverse(const Mat &C, double eps, double w, LowRankInverse &out) {
+  const Mat Ct = C.transpose();
+  Mat G;
+  gram_cols(Ct, G);
+  return complement_inverse_t(Ct, G, eps, w, out);
 }
 
 // wbc.qp.hierarchy._interval_qp: exact argmin 1/2 h z^2 + g z, lo <= r z <= up
@@ -842,17 +860,17 @@ class Hierarchy {
     ix_.clear();
     for (long i = 0; i < n; ++i)
       if (!mark_[i]) ix_.push_back(i);
-    Z.rows_at(ix_, C_);
+    Z.cols_at(ix_, C_);  // (C^T: m x nc)
+    gram_cols(C_, Gc_);  // C C^T
     const double s0 = damp_s0;
     if (s0 > 0 && damp_lmax > 0) {  // damp(): no damping when every sigma >= s0
       if (!(1.0 - s0 * s0 > 0)) return false;
-      T_.setIdentity(nc, nc);
-      T_ *= 1.0 - s0 * s0;
-      T_.noalias() -= C_.lazyProduct(C_.transpose());
+      T_ = -Gc_;
+      T_.diagonal().array() += 1.0 - s0 * s0;
       if (nc && !cholesky_lower(T_.data(), nc)) return false;
     }
     lf_ok_ = false;
-    if (!complement_inverse(C_, eps, p.w, li_)) return false;
+    if (!complement_inverse_t(C_, Gc_, eps, p.w, li_)) return false;
     // g = eps Z^T x - w (S Z)^T (b - S x) = Z^T (eps x - w S^T (b - S x))
     u_ = eps * x;
     for (size_t j = 0; j < ix.size(); ++j) u_[ix[j]] -= p.w * (p.b[j] - x[ix[j]]);
@@ -1211,10 +1229,10 @@ class Hierarchy {
   Mat Qr_, Zt_;  // (workspace)
   bool lf_ok_ = false;
   // the low-rank forms (LowRankInverse): the level's inverse, the complement
-  // rows C_ and their marks, u_, the row-space form's inputs; H_pending_: H not
+  // rows C_ (as C^T) and their marks, u_, the row-space form's inputs; H_pending_: H not
   // formed yet (the complement form), pend_parts_ the level's parts
   LowRankInverse li_;
-  Mat C_;
+  Mat C_, Gc_;  // (complement_level: C^T and C C^T)
   Vec u_;
   std::vector<char> mark_;
   std::vector<const Mat *> lr_az_;
