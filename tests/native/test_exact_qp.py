@@ -98,3 +98,62 @@ def test_whole_body_exact_against_a_tight_reference(root):
     assert np.median(d_exact) < 1e-7 and np.max(d_exact) < 1e-3, (np.median(d_exact),
                                                                   np.max(d_exact))
     assert np.median(d_exact) < np.median(d_prox) and np.max(d_exact) < np.max(d_prox)
+
+
+def test_whole_body_first_level_exact_against_a_tight_reference():
+    """The feet alone (a first level of two 6-D blocks, the QR form) with targets
+    a few cm and 0.1-0.3 rad away, so that its closed-form point leaves the
+    joint limits' box: the native engine solves that level's QP exactly (the
+    active set on H's row-space form), the reference with proxsuite at eps_abs
+    1e-12.  Closer to it than the native engine with the exact levels off
+    (proxsuite at the stacks' 1e-9, the default reference), inside the limits,
+    never a NaN; the exact first level did run."""
+    import pinocchio as pin
+
+    from wbc.bench import wholebody as wb
+    from wbc.limits import JointPositionLimit, JointVelocityLimit
+    from wbc.qp.hierarchy import HierarchicalSolver
+    from wbc.stack import Stack
+    from wbc.tasks import PoseTask
+
+    pb = wb.problem(1)
+    robot = pb.robot
+
+    def feet_stack(engine: str):
+        feet = [PoseTask(robot, f, gain=1.0 / wb.DT, name=f) for f in wb.FEET]
+        return Stack(robot, [feet], [JointPositionLimit(robot), JointVelocityLimit(robot)],
+                     dt=wb.DT, engine=engine), feet
+
+    (ref, fr), (b, fb), (c, fc) = feet_stack("python"), feet_stack("native"), \
+        feet_stack("native")
+    ref.solver = HierarchicalSolver(robot.nv, "proxsuite", eps_abs=1e-12, max_iter=20000)
+    ref.use_engine("python")
+    c._native._eng.set_exact_qp(0)
+    rng = np.random.default_rng(41)
+    q0 = robot.neutral()
+    lo, hi = robot.limits.q_min[6:] + 1e-3, robot.limits.q_max[6:] - 1e-3
+    d_exact, d_prox = [], []
+    for _ in range(40):
+        q = q0.copy()
+        q[7:] = np.clip(q0[7:] + rng.normal(0.0, 0.1, len(q0) - 7), lo, hi)
+        for i, T in enumerate(pb.feet):
+            Td = T * pin.exp6(rng.normal(0.0, [0.03] * 3 + [0.15] * 3))
+            for feet in (fr, fb, fc):
+                feet[i].set_target(Td)
+        ref.solver.reset()
+        b._native.reset()
+        c._native.reset()
+        cr, cb, cc = ref.step(q), b.step(q), c.step(q)
+        assert cb.ok and np.all(np.isfinite(cb.q_dot))
+        assert np.all(np.abs(cb.q_dot) <= robot.limits.v_max + 1e-9)
+        if ref.solver.info.skipped or b._native.skipped or c._native.skipped:
+            continue
+        d_exact.append(float(np.max(np.abs(cr.q_dot - cb.q_dot))))
+        d_prox.append(float(np.max(np.abs(cr.q_dot - cc.q_dot))))
+    assert b._native._eng.exact_solves >= 20 and c._native._eng.exact_solves == 0
+    d_exact, d_prox = np.array(d_exact), np.array(d_prox)
+    assert len(d_exact) >= 20
+    assert np.median(d_exact) < 1e-7 and np.max(d_exact) < 1e-4, (np.median(d_exact),
+                                                                  np.max(d_exact))
+    assert np.median(d_exact) <= np.median(d_prox) and np.max(d_exact) < np.max(d_prox), (
+        np.median(d_exact), np.max(d_exact), np.median(d_prox), np.max(d_prox))

@@ -307,6 +307,20 @@ struct MatRows {
   }
 };
 
+// the identity's rows (a box on the variables themselves) for active_set_qp_with
+struct IdentityRows {
+  long n;
+  long rows() const { return n; }
+  long cols() const { return n; }
+  void row(long i, double *out) const {
+    for (long c = 0; c < n; ++c) out[c] = c == i ? 1.0 : 0.0;
+  }
+  template <class V>
+  void times(const V &z, Vec &out) const {
+    out = z;
+  }
+};
+
 // active_set_qp_with on H's Cholesky
 inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &R, const Vec &lo,
                           const Vec &up, Vec &z) {
@@ -1145,7 +1159,7 @@ class Hierarchy {
             else N = lf_.N;
             haveN = true;
           }
-          if (inside(x, cons)) {
+          if (inside(x, cons) || first_exact(parts, cons, reused, x)) {
             backend->last_iterations = 0;
             return;
           }
@@ -1207,6 +1221,50 @@ class Hierarchy {
     const bool rows = cons.n_in() > 0;
     x = backend->solve(k, H, g, rows ? &cons.C : nullptr, rows ? &cons.l : nullptr,
                        rows ? &cons.u : nullptr, &cons.lb, &cons.ub);
+  }
+
+  // the first level's QP when its closed-form point x (the multi-part path:
+  // the QR form proved the rows well conditioned) leaves the box, exactly: at
+  // least exact_min_vars variables and no constraint rows; the same H as the
+  // backend would get (eps I + sum_p A_p^T W_p A_p, plus mu N N^T when the
+  // levels below reuse its null space: add_free_curvature's mu) in its
+  // row-space form (rowspace_inverse, Z = I), its unconstrained optimum x, the
+  // active set on the box (R = I).  x: the optimum; false (x untouched): the
+  // backend runs, as in the reference
+  bool first_exact(const std::vector<const Part *> &parts, const Constraints &cons, bool reused,
+                   Vec &x) {
+    const long n = cons.lb.size();
+    if (!lowrank || exact_min_vars <= 0 || n < exact_min_vars || cons.n_in() > 0) return false;
+    double mu = 0.0;
+    const double fd = damp_s0 > 0 ? damp_lmax * damp_lmax : 0.0;
+    if (reused && (free_curvature > 0 || fd > 0)) {  // (rows < n: N has columns)
+      double dmax = -kInf;
+      for (long j = 0; j < n; ++j) {  // max diag H, H = eps I + sum_p A_p^T W_p A_p
+        double d = eps;
+        for (const Part *p : parts)
+          for (long r = 0; r < p->A.rows(); ++r)
+            d += (p->per_row ? p->wrow[r] : p->w) * p->A(r, j) * p->A(r, j);
+        dmax = std::max(dmax, d);
+      }
+      mu = std::max(free_curvature * dmax, fd);
+    }
+    lf_.row_basis(Qr_);
+    lr_az_.clear();
+    lr_w_.clear();
+    lr_wrow_.clear();
+    for (const Part *p : parts) {
+      lr_az_.push_back(&p->A);
+      lr_w_.push_back(p->w);
+      lr_wrow_.push_back(p->per_row ? &p->wrow : nullptr);
+    }
+    if (!rowspace_inverse(lr_az_, lr_w_, lr_wrow_, Qr_, eps, mu, li_)) return false;
+    const LowRankInverse &li = li_;
+    if (!active_set_qp_with([&li](const Mat &Bt, Mat &out) { li.apply(Bt, out); }, x,
+                            IdentityRows{n}, cons.lb, cons.ub, ze_, nullptr, &x))
+      return false;
+    x.swap(ze_);
+    ++exact_solves;
+    return true;
   }
 
   Mat R_, H0_, M0_, G0_;
