@@ -10,7 +10,10 @@ tick where proxsuite ran (a limit binds) is equal to its tolerance only: on
 these near-singular random states proxsuite's answer moves by up to ~5e-5
 under rounding alone (the Python engine against itself with its null-space
 bases rotated: 22 % of the ticks of the masked pose case beyond 1e-9, up to
-4.7e-5), so those ticks are held to ``QP_TOL``.
+4.7e-5), so those ticks are held to ``QP_TOL``.  A tick where proxsuite gave
+up on a level in one engine only is not compared (at most 10 %), nor one where
+the reference's proxsuite gave up on a level the native engine solved exactly
+(its exact levels: ``EXACT_QP_MIN_VARS``; with the others at most half the ticks).
 """
 
 from __future__ import annotations
@@ -62,17 +65,24 @@ def _compare(a, b, ticks, limits: bool) -> float:
     """Run ``ticks`` (q, pairs, targets(stack)) on both, cold; the largest
     difference; asserts the rules of the module docstring."""
     diffs = []
-    odd = 0
+    odd = exact = 0
     for q, pairs, targets in ticks:
         for s in (a, b):
             targets(s)
         a.solver.reset()
         b._native.reset()
+        exact0 = b._native._eng.exact_solves
         ca, cb = a.step(q, pairs), b.step(q, pairs)
         assert ca.ok == cb.ok, (ca.message, cb.message)
         assert ca.warnings == cb.warnings and ca.beta == cb.beta
         assert np.all(np.isfinite(cb.q_dot)) and cb.engine == "native"
         d = float(np.max(np.abs(ca.q_dot - cb.q_dot)))
+        if b._native._eng.exact_solves > exact0 and a.solver.info.skipped and \
+                not b._native.skipped:
+            # proxsuite gave up where the native engine solved the level exactly
+            # (its exact levels, the first one included: a different answer by design)
+            exact += 1
+            continue
         if [k for k, _ in a.solver.info.skipped] != [k for k, _ in b._native.skipped]:
             # proxsuite gave up on a level in one engine only (max_iter, infeasible
             # by its tolerance): the two commands solve different problems
@@ -84,6 +94,7 @@ def _compare(a, b, ticks, limits: bool) -> float:
             assert d < TOL, d
         diffs.append(d)
     assert odd <= 0.1 * len(ticks), odd
+    assert exact + odd <= 0.5 * len(ticks), (exact, odd)
     return max(diffs)
 
 
@@ -481,13 +492,16 @@ def test_humanoid_rollout_integrates_on_the_manifold(root):
 def test_humanoid_no_solution_found_same(root, tmp_path):
     """proxsuite out of iterations on the whole body's first level (the feet's
     closed form outside the limits): both engines raise the same
-    NoSolutionFound from ``solve`` and hold the same position from ``step``."""
+    NoSolutionFound from ``solve`` and hold the same position from ``step``
+    (the native engine with its exact levels off); with them on (the default)
+    the native engine solves that level exactly: no NoSolutionFound from it."""
     text = (root / "tasks" / "humanoid.yaml").read_text().replace(
         "../robots/talos.yaml", str(root / "robots" / "talos.yaml"))
     path = tmp_path / "starved.yaml"
     path.write_text(text + "solver:\n  settings: {max_iter: 1}\n")
-    a, b = load_stack(path), load_stack(path)
+    a, b, c = load_stack(path), load_stack(path), load_stack(path)
     a.use_engine("python")
+    b._native._eng.set_exact_qp(0)   # (the native engine's exact levels solve these: c)
     rng = np.random.default_rng(77)
     failed = 0
     for _ in range(25):
@@ -508,4 +522,10 @@ def test_humanoid_no_solution_found_same(root, tmp_path):
         assert ca.ok == cb.ok and np.all(np.isfinite(cb.q_dot))
         if not ca.ok:
             assert not np.any(cb.q_dot) and np.array_equal(cb.q_target, ca.q_target)
+        # the exact levels (the default): the first level's QP needs no iterations
+        c._native.reset()
+        try:
+            c.solve(q)
+        except NoSolutionFound as exc:
+            assert exc.level != 0, str(exc)
     assert failed > 5

@@ -1218,6 +1218,20 @@ class Hierarchy {
         return;
       }
     }
+    if (multi && !lowrank && exact_min_vars > 0 && n >= exact_min_vars && cons.n_in() == 0) {
+      // (first_exact without the low-rank form: the active set on H's Cholesky,
+      // from the closed-form point x, its unconstrained optimum)
+      llt_.compute(H);
+      const Eigen::LLT<Mat> &llt = llt_;
+      if (llt.info() == Eigen::Success &&
+          active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, x,
+                             IdentityRows{n}, cons.lb, cons.ub, ze_, nullptr, &x)) {
+        x.swap(ze_);
+        ++exact_solves;
+        backend->last_iterations = 0;
+        return;
+      }
+    }
     const bool rows = cons.n_in() > 0;
     x = backend->solve(k, H, g, rows ? &cons.C : nullptr, rows ? &cons.l : nullptr,
                        rows ? &cons.u : nullptr, &cons.lb, &cons.ub);
