@@ -1,8 +1,7 @@
 """The compiled per-tick stores (installed by :mod:`wbc.native`):
-``PoseTask.set_target`` (``wbc.tasks.pose._compiled_set_target``),
-``PositionTask.set_target`` (``wbc.tasks.position._compiled_set_target``) and
-``RobotModel.integrate`` (``wbc.robot.model._compiled_integrate``).  What they
-store or return equals what the Python code does, bit for bit; whatever they
+``PoseTask.set_target`` (``wbc.tasks.pose._compiled_set_target``)
+and ``PositionTask.set_target`` (``wbc.tasks.position._compiled_set_target``).
+What they store equals what the Python code stores, bit for bit; whatever they
 do not take (not a pin.SE3, a value that is not a float64 array of the size, a
 non-finite value, a replaced ``target_velocity``) they leave untouched and hand
 back to the Python code (which raises on bad input)."""
@@ -163,27 +162,3 @@ def test_position_bad_input_still_raises(robot):
     task.target_velocity = np.zeros(6)[::2]                 # replaced: the Python code stores
     task.set_target(np.zeros(3), np.ones(3))
     np.testing.assert_array_equal(task.target_velocity, np.ones(3))
-
-
-# ----------------------------------------------------------- RobotModel.integrate
-def test_integrate_is_pin_integrate_bit_for_bit():
-    from wbc.robot import load_robot
-    from wbc.robot import model as model_module
-    from wbc.bench.wholebody import ROBOT_YAML
-
-    assert model_module._compiled_integrate is not None
-    robot = load_robot(ROBOT_YAML)                          # a free-flyer: not euclidean
-    assert not robot.euclidean
-    rng = np.random.default_rng(3)
-    for _ in range(300):
-        q = robot.random_configuration(rng)
-        v = rng.normal(size=robot.nv) * 10.0 ** rng.integers(-8, 2)
-        np.testing.assert_array_equal(robot.integrate(q, v), pin.integrate(robot.model, q, v))
-    q = robot.neutral()
-    assert model_module._compiled_integrate(robot.model, q, np.zeros(robot.nv - 1)) is None
-    assert model_module._compiled_integrate(robot.model, q.astype(np.float32),
-                                            np.zeros(robot.nv)) is None
-    assert model_module._compiled_integrate(robot.model, list(q), np.zeros(robot.nv)) is None
-    assert model_module._compiled_integrate("not a model", q, np.zeros(robot.nv)) is None
-    with pytest.raises(Exception):                          # pin.integrate's own error
-        robot.integrate(q, np.zeros(robot.nv - 1))

@@ -60,11 +60,8 @@ What a caller can see of it:
 * ``PoseTask.set_target`` stores through C++ once this module is imported
   with its extension (``wbc.tasks.pose._compiled_set_target``: a pin.SE3 and
   a float64 velocity of 6, finite; the same values as its Python code, which
-  takes anything else), on either engine; so do ``PositionTask.set_target``
-  (``wbc.tasks.position._compiled_set_target``: float64 arrays of 3, finite)
-  and ``RobotModel.integrate`` (``wbc.robot.model._compiled_integrate``: the
-  same ``pinocchio::integrate`` as ``pin.integrate``, float64 arrays of ``nq``
-  and ``nv``).
+  takes anything else), on either engine; so does ``PositionTask.set_target``
+  (``wbc.tasks.position._compiled_set_target``: float64 arrays of 3, finite).
 * ``stack.solver.info`` is filled as the Python solver fills it (the skipped
   levels; with ``solver.diagnostics``, each solved level's iterations and
   residual), and so are ``RepulsionTask.last`` and ``SelfCollisionTask.last``
@@ -105,13 +102,11 @@ except ImportError as exc:  # not built (or built against another environment)
 log = logging.getLogger("wbc.native")
 
 if _ext is not None:   # the per-tick stores in C++ (the same values as the Python code)
-    from wbc.robot import model as _model
     from wbc.tasks import pose as _pose
     from wbc.tasks import position as _position
 
     _pose._compiled_set_target = _ext.pose_set_target          # PoseTask.set_target
     _position._compiled_set_target = _ext.position_set_target  # PositionTask.set_target
-    _model._compiled_integrate = _ext.integrate                # RobotModel.integrate
 
 
 class NativeUnavailable(RuntimeError):

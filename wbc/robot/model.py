@@ -37,13 +37,6 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-#: RobotModel.integrate's ``pin.integrate`` in C++ (installed by :mod:`wbc.native`
-#: when its extension is built): ``f(model, q, v)`` returns the same
-#: ``pinocchio::integrate`` for float64 arrays of ``nq`` and ``nv``, else None
-#: (``pin.integrate`` then runs, and raises on bad input).  ~0.4 µs against ~1.2.
-_compiled_integrate = None
-
-
 @dataclass(frozen=True)
 class JointLimits:
     """Joint limits of the controlled joints, one entry per velocity (``q'``) entry:
@@ -318,10 +311,6 @@ class RobotModel:
         (``pin.integrate``; plainly ``q + v`` when every joint is 1-DOF with nq = nv)."""
         if self.euclidean:
             return q + v
-        if _compiled_integrate is not None:
-            out = _compiled_integrate(self.model, q, v)
-            if out is not None:
-                return out
         return pin.integrate(self.model, q, v)
 
     def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:

@@ -1350,24 +1350,6 @@ static bool py_position_set_target(py::handle task, py::handle position, py::han
   return true;
 }
 
-// RobotModel.integrate's pin.integrate(model, q, v) (wbc.robot.model._compiled_integrate):
-// the same pinocchio::integrate into a new array of nq, when q (nq) and v (nv)
-// are float64 C-contiguous arrays of the model's sizes; None for anything else
-// (pin.integrate then runs, and raises on bad input)
-static py::object py_integrate(py::handle model, py::handle q, py::handle v) {
-  using F64C = py::array_t<double, py::array::c_style>;
-  const pinocchio::Model *m = py_model(model.ptr());
-  if (!m || !py::isinstance<F64C>(q) || !py::isinstance<F64C>(v)) return py::none();
-  auto qa = py::reinterpret_borrow<py::array>(q), va = py::reinterpret_borrow<py::array>(v);
-  if (qa.ndim() != 1 || qa.shape(0) != m->nq || va.ndim() != 1 || va.shape(0) != m->nv)
-    return py::none();
-  py::array_t<double> out(m->nq);
-  Eigen::Map<Vec> o(out.mutable_data(), m->nq);
-  pinocchio::integrate(*m, Eigen::Map<const Vec>(static_cast<const double *>(qa.data()), m->nq),
-                       Eigen::Map<const Vec>(static_cast<const double *>(va.data()), m->nv), o);
-  return std::move(out);
-}
-
 }  // namespace wbc_native
 
 PYBIND11_MODULE(_wbc_native, m) {
@@ -1500,7 +1482,6 @@ PYBIND11_MODULE(_wbc_native, m) {
   });
   m.def("position_set_target", &py_position_set_target, py::arg("task"), py::arg("position"),
         py::arg("velocity"));
-  m.def("integrate", &py_integrate, py::arg("model"), py::arg("q"), py::arg("v"));
   m.def("pose_set_target", &py_pose_set_target, py::arg("task"), py::arg("pose"),
         py::arg("velocity"));
   m.def("same_model", [](py::handle a, py::handle b) {
