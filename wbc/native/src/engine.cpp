@@ -133,6 +133,8 @@ class Engine {
   void set_exact_qp(long min_vars) { solver_.exact_min_vars = min_vars; }
   // the lower levels' low-rank solve (hierarchy.hpp: LowRankInverse); off: H's Cholesky
   void set_lowrank(bool on) { solver_.lowrank = on; }
+  // the levels' null basis as its chain of reflectors (common.hpp: NullBasis); off: its entries
+  void set_null_chain(bool on) { solver_.null_chain = on; }
   long lowrank_solves() const { return solver_.lowrank_solves; }
   long exact_solves() const { return solver_.exact_solves; }
 
@@ -1305,6 +1307,49 @@ static bool py_pose_set_target(py::handle task, py::handle pose, py::handle velo
   return true;
 }
 
+// a float64 C-contiguous array of 3 finite values, or null
+static const double *finite3(py::handle h) {
+  using F64C = py::array_t<double, py::array::c_style>;
+  if (!py::isinstance<F64C>(h)) return nullptr;
+  auto a = py::reinterpret_borrow<py::array>(h);
+  if (a.ndim() != 1 || a.shape(0) != 3) return nullptr;
+  const double *p = static_cast<const double *>(a.data());
+  for (int i = 0; i < 3; ++i)
+    if (!std::isfinite(p[i])) return nullptr;
+  return p;
+}
+
+// PositionTask.set_target's store (wbc.tasks.position._compiled_set_target): a
+// position that is a float64 array of 3 and a velocity of None or a float64
+// array of 3, all finite, stored as the Python code stores them (target a new
+// array of the position's values, target_velocity's values set: 0 without a
+// velocity); True.  Anything else: False, nothing stored (the Python code
+// then runs, and raises on bad input).
+static bool py_position_set_target(py::handle task, py::handle position, py::handle velocity) {
+  static py::handle s_target = intern("target"), s_vel = intern("target_velocity");
+  using F64C = py::array_t<double, py::array::c_style>;
+  const double *p = finite3(position);
+  if (!p) return false;
+  const double *v = nullptr;
+  if (!velocity.is_none() && !(v = finite3(velocity))) return false;
+  PyObject *tv = PyObject_GetAttr(task.ptr(), s_vel.ptr());
+  if (!tv) throw py::error_already_set();
+  py::object tv_obj = py::reinterpret_steal<py::object>(tv);
+  if (!py::isinstance<F64C>(tv_obj)) return false;
+  auto ta = py::reinterpret_borrow<py::array>(tv_obj);
+  if (ta.ndim() != 1 || ta.shape(0) != 3 || !ta.writeable()) return false;
+  py::array_t<double> target(3);
+  double *t = target.mutable_data();
+  for (int i = 0; i < 3; ++i) t[i] = p[i];
+  if (PyObject_SetAttr(task.ptr(), s_target.ptr(), target.ptr()) != 0)
+    throw py::error_already_set();
+  double *d = static_cast<double *>(ta.mutable_data());
+  double tmp[3];  // (velocity may be target_velocity itself)
+  for (int i = 0; i < 3; ++i) tmp[i] = v ? v[i] : 0.0;
+  for (int i = 0; i < 3; ++i) d[i] = tmp[i];
+  return true;
+}
+
 }  // namespace wbc_native
 
 PYBIND11_MODULE(_wbc_native, m) {
@@ -1364,7 +1409,8 @@ PYBIND11_MODULE(_wbc_native, m) {
     Vec z0, z;
     li.apply(g, z0);
     z0 = -z0;
-    if (!active_set_qp_with([&li](const Mat &Bt, Mat &o) { li.apply(Bt, o); }, z0, R, lo, up, z))
+    if (!active_set_qp_with([&li](const Mat &Bt, Mat &o) { li.apply(Bt, o); }, z0, MatRows{R}, lo,
+                            up, z))
       return py::none();
     return py::cast(z);
   });
@@ -1385,6 +1431,57 @@ PYBIND11_MODULE(_wbc_native, m) {
     }
     return N;
   });
+  m.def("null_chain", [](const std::vector<Mat> &blocks, bool chain, const Vec &y, const Vec &x,
+                         const Mat &A, const std::vector<long> &ix) {
+    // the null basis Z of the stacked blocks (each m_j x n, world coordinates),
+    // level by level as the solve builds it (block j's rows in the variables of
+    // the levels above, Z_{j-1}, by QR; common.hpp: NullBasis), as the chain of
+    // reflectors or its entries; returns (Z's entries, Z y, Z^T x, A Z, Z's rows
+    // at ix) (tests)
+    NullBasis Z;
+    SmallQR qr;
+    Mat AZ;
+    for (size_t j = 0; j < blocks.size(); ++j) {
+      const Mat &B = blocks[j];
+      if (j == 0) {
+        if (!(B.rows() > 0 && B.rows() < B.cols())) throw py::value_error("block 0 must be wide");
+        qr.compute_transpose(B);
+        if (chain) {
+          Z.start_chain(qr);
+        } else {
+          Mat N;
+          qr.q_cols(B.rows(), B.cols() - B.rows(), N);
+          Z.set_dense(N);
+        }
+        continue;
+      }
+      if (B.cols() != Z.rows() || !(B.rows() > 0 && B.rows() < Z.cols()))
+        throw py::value_error("block " + std::to_string(j) + " must have fewer rows than Z's columns");
+      Z.rows_times(B, AZ);
+      qr.compute_transpose(AZ);
+      Z.push(qr);
+    }
+    if (y.size() != Z.cols() || x.size() != Z.rows() || A.cols() != Z.rows())
+      throw py::value_error("y, x, A: the sizes of Z's columns and rows");
+    for (long i : ix)
+      if (i < 0 || i >= Z.rows()) throw py::value_error("ix out of range");
+    Vec Zy, Ztx, acc = Vec::Ones(Z.rows());
+    Z.times(y, Zy);
+    Z.add_times(y, acc);
+    if (!(acc - Vec::Ones(Z.rows()) - Zy).isZero(1e-12)) throw std::runtime_error("add_times");
+    Z.tr_times(x, Ztx);
+    Mat AZo, rows;
+    Z.rows_times(A, AZo);
+    Z.rows_at(ix, rows);
+    Vec r1(Z.cols());
+    for (size_t k = 0; k < ix.size(); ++k) {  // (row() and rows_at agree)
+      Z.row(ix[k], r1.data());
+      if (!(r1 - rows.row(k).transpose()).isZero(1e-12)) throw std::runtime_error("row");
+    }
+    return py::make_tuple(Mat(Z.dense()), Zy, Ztx, AZo, rows);
+  });
+  m.def("position_set_target", &py_position_set_target, py::arg("task"), py::arg("position"),
+        py::arg("velocity"));
   m.def("pose_set_target", &py_pose_set_target, py::arg("task"), py::arg("pose"),
         py::arg("velocity"));
   m.def("same_model", [](py::handle a, py::handle b) {
@@ -1401,6 +1498,7 @@ PYBIND11_MODULE(_wbc_native, m) {
       .def("set_dt", &Engine::set_dt)
       .def("set_exact_qp", &Engine::set_exact_qp)
       .def("set_lowrank", &Engine::set_lowrank)
+      .def("set_null_chain", &Engine::set_null_chain)
       .def("lowrank_solves", &Engine::lowrank_solves)
       .def_property_readonly("exact_solves", &Engine::exact_solves)
       .def("reset", &Engine::reset)

@@ -178,36 +178,63 @@ inline bool unconstrained(const Mat &H, const Vec &g, Vec &x, Eigen::LLT<Mat> &l
 // 2 p + 10 steps or an active set is degenerate (the caller then runs the QP
 // backend).  Tolerances: 1e-12 relative on the rows and the multipliers.
 //
-// hsolve(Bt, out): out = H^-1 Bt (H's Cholesky, or a LowRankInverse)
-template <class HSolve>
-inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, const Vec &lo,
-                               const Vec &up, Vec &z) {
+// hsolve(Bt, out): out = H^-1 Bt (H's Cholesky, or a LowRankInverse).  R:
+// rows(), cols(), row(i, out) (R's row i into out, cols() values) and
+// times(z, out) (out = R z): MatRows on a matrix, or a NullBasis (the rows of
+// the levels' null basis Z, formed only where a row enters the active set).
+// Each row j, when it first enters, gives h_j = H^-1 R_j^T and R h_j, kept:
+// the Schur complement's entries are R_i h_j, and z = z0 - sum_i h_i lam_i,
+// R z = R z0 - sum_i (R h_i) lam_i, so a step costs no product with R or H^-1
+// (rz0: R z0 when the caller has it; rz: when non-null, R z at the optimum)
+template <class HSolve, class Rows>
+inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Rows &R, const Vec &lo,
+                               const Vec &up, Vec &z, Vec *rz = nullptr,
+                               const Vec *rz0 = nullptr) {
   const long p = R.rows(), m = R.cols();
   std::vector<long> act;
   std::vector<signed char> side;  // +1: at up, -1: at lo
-  std::vector<char> in(p, 0);
-  Mat B, Bt, HiBt, S;
-  Vec c, lam, r;
+  std::vector<char> in(p, 0), got(p, 0);
+  // (workspaces kept from call to call: h_j and R h_j as columns j)
+  static thread_local Mat Hc, RHc, Rj, Hj, S;
+  static thread_local Vec Rz0, r, lam, rj;
+  Hc.resize(m, p);
+  RHc.resize(p, p);
+  if (rz0) {
+    Rz0 = *rz0;
+  } else {
+    R.times(z0, Rz0);
+  }
   z = z0;
   for (long it = 0; it < 2 * p + 10; ++it) {
     const long k = static_cast<long>(act.size());
     if (k > m) return false;
     if (k) {
-      B.resize(k, m);
-      c.resize(k);
+      S.resize(k, k);
+      lam.resize(k);
       for (long i = 0; i < k; ++i) {
-        B.row(i) = R.row(act[i]);
-        c[i] = side[i] > 0 ? up[act[i]] : lo[act[i]];
+        const long ai = act[i];
+        for (long l = 0; l <= i; ++l) S(i, l) = RHc(ai, act[l]);  // R_i H^-1 R_l^T (lower)
+        lam[i] = Rz0[ai] - (side[i] > 0 ? up[ai] : lo[ai]);
       }
-      Bt = B.transpose();
-      hsolve(Bt, HiBt);
-      S.noalias() = B * HiBt;
-      Eigen::LLT<Mat> sl(S);
-      if (sl.info() != Eigen::Success) return false;
-      lam = sl.solve(B * z0 - c);
+      if (!cholesky_lower(S.data(), k)) return false;
+      const double *L = S.data();
+      for (long i = 0; i < k; ++i) {  // S lam = B z0 - c: L y = ., L^T lam = y
+        double t = lam[i];
+        for (long l = 0; l < i; ++l) t -= L[l * k + i] * lam[l];
+        lam[i] = t / L[i * k + i];
+      }
+      for (long i = k - 1; i >= 0; --i) {
+        double t = lam[i];
+        for (long l = i + 1; l < k; ++l) t -= L[i * k + l] * lam[l];
+        lam[i] = t / L[i * k + i];
+      }
       if (!lam.allFinite()) return false;
       z = z0;
-      z.noalias() -= HiBt * lam;
+      r = Rz0;
+      for (long i = 0; i < k; ++i) {
+        z.noalias() -= lam[i] * Hc.col(act[i]);
+        r.noalias() -= lam[i] * RHc.col(act[i]);
+      }
       const double lmax = lam.cwiseAbs().maxCoeff();
       long worst = -1;
       double wv = -1e-12 * (1.0 + lmax);
@@ -226,8 +253,8 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
       }
     } else {
       z = z0;
+      r = Rz0;
     }
-    r.noalias() = R * z;
     long add = -1;
     signed char as = 0;
     double av = 0.0;
@@ -246,7 +273,19 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
         as = 1;
       }
     }
-    if (add < 0) return z.allFinite();  // primal and dual feasible: the optimum
+    if (add < 0) {  // primal and dual feasible: the optimum
+      if (rz) rz->swap(r);
+      return z.allFinite();
+    }
+    if (!got[add]) {  // h_j = H^-1 R_j^T and R h_j
+      Rj.resize(m, 1);
+      R.row(add, Rj.data());
+      hsolve(Rj, Hj);
+      Hc.col(add) = Hj.col(0);
+      R.times(Hc.col(add), rj);
+      RHc.col(add) = rj;
+      got[add] = 1;
+    }
     act.push_back(add);
     side.push_back(as);
     in[add] = 1;
@@ -254,11 +293,39 @@ inline bool active_set_qp_with(HSolve &&hsolve, const Vec &z0, const Mat &R, con
   return false;
 }
 
+// a matrix's rows for active_set_qp_with
+struct MatRows {
+  const Mat &R;
+  long rows() const { return R.rows(); }
+  long cols() const { return R.cols(); }
+  void row(long i, double *out) const {
+    for (long c = 0; c < R.cols(); ++c) out[c] = R(i, c);
+  }
+  template <class V>
+  void times(const V &z, Vec &out) const {
+    out.noalias() = R * z;
+  }
+};
+
+// the identity's rows (a box on the variables themselves) for active_set_qp_with
+struct IdentityRows {
+  long n;
+  long rows() const { return n; }
+  long cols() const { return n; }
+  void row(long i, double *out) const {
+    for (long c = 0; c < n; ++c) out[c] = c == i ? 1.0 : 0.0;
+  }
+  template <class V>
+  void times(const V &z, Vec &out) const {
+    out = z;
+  }
+};
+
 // active_set_qp_with on H's Cholesky
 inline bool active_set_qp(const Eigen::LLT<Mat> &llt, const Vec &z0, const Mat &R, const Vec &lo,
                           const Vec &up, Vec &z) {
-  return active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, z0, R, lo,
-                            up, z);
+  return active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, z0,
+                            MatRows{R}, lo, up, z);
 }
 
 // H^-1 of a level's H that is c I plus a term of low rank r (r << m), without
@@ -359,24 +426,42 @@ inline bool rowspace_inverse(const std::vector<const Mat *> &AZ, const std::vect
   return true;
 }
 
-// the complement-of-a-selection form (see LowRankInverse): C the nc x m rows of
-// the orthonormal null basis at the coordinates the selection leaves out, w its
-// weight; false when (c/w) I - C C^T is not positive definite
-inline bool complement_inverse(const Mat &C, double eps, double w, LowRankInverse &out) {
-  const long nc = C.rows();
+// the complement-of-a-selection form (see LowRankInverse) from Ct = C^T (m x
+// nc: C the nc rows of the orthonormal null basis at the coordinates the
+// selection leaves out) and its Gram matrix G = C C^T (nc x nc, its lower
+// triangle read), w the selection's weight; false when (c/w) I - C C^T is not
+// positive definite
+inline bool complement_inverse_t(const Mat &Ct, const Mat &G, double eps, double w,
+                                 LowRankInverse &out) {
+  const long nc = Ct.cols();
   const double c = eps + w;
   if (!(w > 0 && c > 0)) return false;
   static thread_local Mat M;
-  M.setIdentity(nc, nc);
-  M *= c / w;
-  M.noalias() -= C.lazyProduct(C.transpose());
+  M = -G;
+  M.diagonal().array() += c / w;
   Mat &X = out.X;
   if (!small_spd_inverse(M, X)) return false;
   out.a = 1.0 / c;
   X *= out.a;
-  out.U = C.transpose();
+  out.U = Ct;
   out.project = false;
   return true;
+}
+
+// G = Ct^T Ct (k x k, both triangles) from the k contiguous columns of Ct
+inline void gram_cols(const Mat &Ct, Mat &G) {
+  const long m = Ct.rows(), k = Ct.cols();
+  G.resize(k, k);
+  for (long i = 0; i < k; ++i)
+    for (long l = 0; l <= i; ++l) G(i, l) = G(l, i) = dot4(Ct.col(i).data(), Ct.col(l).data(), m);
+}
+
+// the same from C (nc x m)
+inline bool complement_inverse(const Mat &C, double eps, double w, LowRankInverse &out) {
+  const Mat Ct = C.transpose();
+  Mat G;
+  gram_cols(Ct, G);
+  return complement_inverse_t(Ct, G, eps, w, out);
 }
 
 // wbc.qp.hierarchy._interval_qp: exact argmin 1/2 h z^2 + g z, lo <= r z <= up
@@ -440,6 +525,10 @@ class Hierarchy {
   static constexpr long kLowRankMin = 8;
   bool lowrank = true;
   long lowrank_solves = 0;
+  // the levels' null basis Z kept as its chain of reflectors where each
+  // level's null space comes from the QR form (NullBasis; false: its entries,
+  // formed level by level; the tests compare the two)
+  bool null_chain = true;
   // SolveInfo.iterations and .residuals (HierarchicalSolver.diagnostics): per
   // solved level the backend's iterations and sqrt(sum w |A x - b|^2) at its x
   bool diagnostics = false;
@@ -460,7 +549,8 @@ class Hierarchy {
     const int last = L - 1;
     Vec &x = x_;
     bool haveX = false, haveZ = false;
-    Mat &Z = Z_, &N = N_;
+    NullBasis &Z = Z_;
+    Mat &N = N_;
     long free_ = n;
     level_us.assign(L + 1, 0.0);
     for (int k = 0; k < L; ++k) {
@@ -475,7 +565,8 @@ class Hierarchy {
       const bool reused = k != last || (min_norm == 1 && rows < free_) || min_norm == 2;
       bool haveN = false, lazyN = false;
       if (!haveZ) {
-        first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN, x);
+        first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN, lazyN,
+                    x);
         haveX = true;
       } else {
         Mat &H = H_;
@@ -516,7 +607,7 @@ class Hierarchy {
           }
         }
         const Vec &z = subproblem(k, H, g, x, Z, cons, true, li);
-        x.noalias() += Z * z;  // (x = x + Z z: Eigen accumulates the product onto x)
+        add_step(Z, z, x);
       }
       clip_into(x, cons.lb, cons.ub);  // the next levels start exactly inside the box
       if (!std::isfinite(x.sum()))
@@ -535,18 +626,14 @@ class Hierarchy {
       }
       if (reused) {
         if (!haveN) N = null_space(stack_rows(parts), rank_tol);
-        if (lazyN) {
-          if (haveZ) {
-            lf_.times_null(Z, Zt_);
-            Z.swap(Zt_);
-          } else {
-            Z = lf_.null_basis();
-          }
+        if (lazyN) {  // (the QR form: Q's last columns, as reflectors)
+          if (haveZ) Z.push(lf_.qr);
+          else if (null_chain) Z.start_chain(lf_.qr);
+          else Z.set_dense(lf_.null_basis());
         } else if (haveZ) {
-          Zt_.noalias() = Z * N;
-          Z.swap(Zt_);
+          Z.times_dense(N);
         } else {
-          Z = N;
+          Z.set_dense(N);
         }
         haveZ = true;
         free_ = Z.cols();
@@ -561,15 +648,16 @@ class Hierarchy {
     if (!haveX) {
       x = Vec::Zero(n);
       clip_into(x, cons.lb, cons.ub);
-      Z = Mat::Identity(n, n);
+      Z.set_identity(n);
       free_ = n;
       haveZ = true;
     }
     if (free_ && min_norm != 0) {
       const Mat I = Mat::Identity(free_, free_);
-      const Vec g = Z.transpose() * x;
+      Vec g;
+      Z.tr_times(x, g);
       const Vec &z = subproblem(L, I, g, x, Z, cons, below);
-      x.noalias() += Z * z;
+      add_step(Z, z, x);
       if (!x.allFinite()) throw NoSolution{"minimum-norm stage: non-finite solution", L, "nan"};
       clip_into(x, cons.lb, cons.ub);
     }
@@ -577,17 +665,27 @@ class Hierarchy {
   }
 
  private:
+  // x += Z z after subproblem (dense Z: Eigen accumulates the product onto x;
+  // the chain: Z z as subproblem's last test of the rows computed it, when it did)
+  void add_step(const NullBasis &Z, const Vec &z, Vec &x) const {
+    if (zz_ok_) x += zz_;
+    else Z.add_times(z, x);
+  }
+
   // HierarchicalSolver._subproblem: min 1/2 z^T H z + g^T z, the hard constraints on x + Z z
   // (below: a level after the first, whose box is Constraints.below's); the
   // result in the solver's z_
   // li: H^-1 in its low-rank form (LowRankInverse) instead of H's Cholesky; with
   // H_pending_, H itself is formed (level_H) only if the QP backend runs
-  const Vec &subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const Mat &Z,
+  const Vec &subproblem(int k, const Mat &H, const Vec &g, const Vec &x, const NullBasis &Z,
                         const Constraints &cons, bool below = false,
                         const LowRankInverse *li = nullptr) {
     const long m = Z.cols();
     const long nz = Z.rows(), ni = cons.n_in();
-    const Mat *R = &Z;
+    // R: the rows the box and the constraint rows bound, x + R z; null: Z's
+    // chain itself (no constraint rows: R = Z, its rows formed where read)
+    const Mat *R = (Z.chain && ni == 0 && m > 1) ? nullptr : &Z.dense();
+    zz_ok_ = false;
     const bool low = below && cons.low;
     // min(lb_low, x) - x and max(ub_low, x) - x, as the reference computes them
     if (low) {
@@ -600,8 +698,8 @@ class Hierarchy {
     const Vec *lo = &lbx_, *up = &ubx_;
     if (ni) {
       R_.resize(nz + ni, m);
-      R_.topRows(nz) = Z;
-      R_.bottomRows(ni) = cons.C * Z;
+      R_.topRows(nz) = *R;
+      R_.bottomRows(ni) = cons.C * *R;
       R = &R_;
       const Vec Cx = cons.C * x;
       lo_.resize(nz + ni);
@@ -619,19 +717,26 @@ class Hierarchy {
     // from the unconstrained optimum z: exact when no row binds, else the exact
     // active set through hsolve (out = H^-1 Bt); false: the backend solves it
     const auto exact = [&](auto &&hsolve) {
-      Rz_.noalias() = *R * z;
+      if (R) Rz_.noalias() = *R * z;
+      else Z.times(z, Rz_);
       bool ok = true;
       for (Eigen::Index i = 0; i < Rz_.size() && ok; ++i)
         ok = Rz_[i] >= (*lo)[i] && Rz_[i] <= (*up)[i];
       if (ok) {  // no constraint binds: exact
         backend->last_iterations = 0;
+        if (!R) {
+          zz_.swap(Rz_);
+          zz_ok_ = true;
+        }
         return true;
       }
       if (exact_min_vars > 0 && m >= exact_min_vars &&
-          active_set_qp_with(hsolve, z, *R, *lo, *up, ze_)) {
+          (R ? active_set_qp_with(hsolve, z, MatRows{*R}, *lo, *up, ze_, nullptr, &Rz_)
+             : active_set_qp_with(hsolve, z, Z, *lo, *up, ze_, &zz_, &Rz_))) {
         backend->last_iterations = 0;
         ++exact_solves;
         z = ze_;
+        zz_ok_ = !R;
         return true;
       }
       return false;
@@ -649,6 +754,7 @@ class Hierarchy {
     } else if (unconstrained(H, g, z, llt_, exact_min_vars > 0 && m >= exact_min_vars)) {
       if (exact([this](const Mat &Bt, Mat &out) { out = llt_.solve(Bt); })) return z;
     }
+    if (!R) R = &Z.dense();  // (the backend reads R's entries)
     try {
       z = backend->solve(k, H, g, R, lo, up, nullptr, nullptr);
       return z;
@@ -667,7 +773,7 @@ class Hierarchy {
   // a lower level's H = eps I + sum_p AZ_p^T W_p AZ_p and g = eps Z^T x -
   // sum_p AZ_p^T W_p (b_p - A_p x), each part's A Z, residual and weighted rows
   // in AZs_, res_p_, Aw_p_ (m: the free variables, Z's columns)
-  void level_H(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x, long m) {
+  void level_H(const std::vector<const Part *> &parts, const NullBasis &Z, const Vec &x, long m) {
     level_rows(parts, Z, x);
     Mat &H = H_;
     if (m == 1) {
@@ -687,9 +793,21 @@ class Hierarchy {
   }
 
   // level_H's g and each part's A Z, residual and weighted rows, without H
-  void level_rows(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x) {
+  void level_rows(const std::vector<const Part *> &parts, const NullBasis &Zb, const Vec &x) {
     Vec &g = g_;
-    g.noalias() = eps * (Z.transpose() * x);
+    // Z^T x and A Z by the chain's reflectors when the rows are fewer than Z's
+    // columns (each row costs what forming one column of Z costs), else on Z's
+    // entries
+    long need = 0;
+    for (const Part *p : parts) need += p->A.rows();
+    const bool chain = Zb.chain && need < Zb.cols();
+    const Mat &Z = chain ? Zb.D : Zb.dense();
+    if (chain) {
+      Zb.tr_times(x, g);
+      g *= eps;
+    } else {
+      g.noalias() = eps * (Z.transpose() * x);
+    }
     if (AZs_.size() < parts.size()) {  // (per part: sizes kept from tick to tick)
       AZs_.resize(parts.size());
       res_p_.resize(parts.size());
@@ -703,14 +821,19 @@ class Hierarchy {
       Mat &Aw = Aw_p_[i];
       if (p->sel) {
         const std::vector<int> &ix = *p->sel;
-        AZ.resize(static_cast<long>(ix.size()), Z.cols());
         res.resize(static_cast<long>(ix.size()));
-        for (size_t j = 0; j < ix.size(); ++j) {
-          AZ.row(j) = Z.row(ix[j]);
-          res[j] = p->b[j] - x[ix[j]];
+        if (chain) {
+          ix_.assign(ix.begin(), ix.end());
+          Zb.rows_at(ix_, AZ);
+        } else {
+          AZ.resize(static_cast<long>(ix.size()), Z.cols());
+          for (size_t j = 0; j < ix.size(); ++j) AZ.row(j) = Z.row(ix[j]);
         }
+        for (size_t j = 0; j < ix.size(); ++j) res[j] = p->b[j] - x[ix[j]];
       } else {
-        if (p->A.rows() <= 4 && Z.cols() >= kLowRankMin) {
+        if (chain) {
+          Zb.rows_times(p->A, AZ);
+        } else if (p->A.rows() <= 4 && Z.cols() >= kLowRankMin) {
           // (a few rows over many free variables, a whole body's CoM or hand:
           // row by row, Z^T a, without GEMM's packing of Z)
           AZ.resize(p->A.rows(), Z.cols());
@@ -733,7 +856,7 @@ class Hierarchy {
   // (S Z)^T (S Z) - s0^2 I = (1 - s0^2) I - C^T C, here on C's nc x nc Gram
   // matrix: the same eigenvalues), at most 8 coordinates left out.  False (H
   // untouched): the general path (level_H, damp)
-  bool complement_level(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x,
+  bool complement_level(const std::vector<const Part *> &parts, const NullBasis &Z, const Vec &x,
                         long m) {
     if (m < kLowRankMin || parts.size() != 1) return false;
     const Part &p = *parts[0];
@@ -748,23 +871,24 @@ class Hierarchy {
     }
     const long nc = n - rows;
     if (nc > 8) return false;
-    C_.resize(nc, m);
-    for (long i = 0, r = 0; i < n; ++i)
-      if (!mark_[i]) C_.row(r++) = Z.row(i);
+    ix_.clear();
+    for (long i = 0; i < n; ++i)
+      if (!mark_[i]) ix_.push_back(i);
+    Z.cols_at(ix_, C_);  // (C^T: m x nc)
+    gram_cols(C_, Gc_);  // C C^T
     const double s0 = damp_s0;
     if (s0 > 0 && damp_lmax > 0) {  // damp(): no damping when every sigma >= s0
       if (!(1.0 - s0 * s0 > 0)) return false;
-      T_.setIdentity(nc, nc);
-      T_ *= 1.0 - s0 * s0;
-      T_.noalias() -= C_.lazyProduct(C_.transpose());
+      T_ = -Gc_;
+      T_.diagonal().array() += 1.0 - s0 * s0;
       if (nc && !cholesky_lower(T_.data(), nc)) return false;
     }
     lf_ok_ = false;
-    if (!complement_inverse(C_, eps, p.w, li_)) return false;
+    if (!complement_inverse_t(C_, Gc_, eps, p.w, li_)) return false;
     // g = eps Z^T x - w (S Z)^T (b - S x) = Z^T (eps x - w S^T (b - S x))
     u_ = eps * x;
     for (size_t j = 0; j < ix.size(); ++j) u_[ix[j]] -= p.w * (p.b[j] - x[ix[j]]);
-    g_.noalias() = Z.transpose() * u_;
+    Z.tr_times(u_, g_);
     return true;
   }
 
@@ -775,7 +899,7 @@ class Hierarchy {
   // add_free_curvature_rows's mu (max diag H from the rows' column sums).
   // Leaves the factorisation in lf_ (lazy) and the rows' basis in Qr_ as damp()
   // and the general path do.  False: the general path (level_H, damp)
-  bool rowspace_level(const std::vector<const Part *> &parts, const Mat &Z, const Vec &x,
+  bool rowspace_level(const std::vector<const Part *> &parts, const NullBasis &Z, const Vec &x,
                       long m) {
     const double s0 = damp_s0, lmax = damp_lmax;
     if (m < kLowRankMin || !(s0 > 0 && lmax > 0)) return false;
@@ -853,6 +977,16 @@ class Hierarchy {
       r += b.rows();
     }
     return M;
+  }
+  static void stack_rows_into(const std::vector<const Part *> &parts, Mat &M) {
+    long total = 0;
+    for (const Part *p : parts) total += p->A.rows();
+    M.resize(total, parts[0]->A.cols());
+    long r = 0;
+    for (const Part *p : parts) {
+      M.middleRows(r, p->A.rows()) = p->A;
+      r += p->A.rows();
+    }
   }
   static Mat stack_rows(const std::vector<const Part *> &parts) {
     if (parts.size() == 1) return parts[0]->A;
@@ -959,10 +1093,12 @@ class Hierarchy {
   }
 
   // HierarchicalSolver._first_level
+  // (lazyN: the null space is lf_'s QR form, N not formed)
   void first_level(int k, const std::vector<const Part *> &parts, bool need_null, bool reused,
                    const WideFactor *given, const Constraints &cons, Mat &N, bool &haveN,
-                   Vec &x) {
+                   bool &lazyN, Vec &x) {
     haveN = false;
+    lazyN = false;
     const Part &p0 = *parts[0];
     const long n = cons.lb.size();
     const bool svd_tried = need_null && parts.size() == 1 && p0.A.rows() < n && !p0.per_row;
@@ -996,26 +1132,34 @@ class Hierarchy {
       long rows = 0;
       for (const Part *pp : parts) rows += pp->A.rows();
       if (rows < n) {
-        const Mat M = stack_rows(parts);
-        factor_wide_into(lf_, M, rank_tol);
+        stack_rows_into(parts, M0_);
+        const Mat &M = M0_;
+        factor_wide_into(lf_, M, rank_tol, null_chain);
         if (!lf_.svd && lf_.smin_lb >= damp_s0) {
           lf_ok_ = true;
           multi = true;
-          Mat G = M * M.transpose();
-          Vec bb(rows);
+          bb_.resize(rows);
+          cd_.resize(rows);
           long r = 0;
           for (const Part *pp : parts) {
             const long m = pp->A.rows();
-            bb.segment(r, m) = pp->b;
-            for (long i = 0; i < m; ++i) G(r + i, r + i) += eps / (pp->per_row ? pp->wrow[i] : pp->w);
+            bb_.segment(r, m) = pp->b;
+            for (long i = 0; i < m; ++i) cd_[r + i] = eps / (pp->per_row ? pp->wrow[i] : pp->w);
             r += m;
           }
-          x = M.transpose() * G.llt().solve(bb);
+          // x = M^T (M M^T + eps W^-1)^-1 b, M M^T = R^T R from the QR
+          if (!qr_spd_solve(lf_.qr, cd_, bb_, G0_, y0_)) {
+            G0_.noalias() = M * M.transpose();
+            G0_.diagonal() += cd_;
+            y0_ = G0_.llt().solve(bb_);
+          }
+          x.noalias() = M.transpose() * y0_;
           if (reused || need_null) {
-            N = lf_.N;
+            if (lf_.lazy) lazyN = true;
+            else N = lf_.N;
             haveN = true;
           }
-          if (inside(x, cons)) {
+          if (inside(x, cons) || first_exact(parts, cons, reused, x)) {
             backend->last_iterations = 0;
             return;
           }
@@ -1066,10 +1210,24 @@ class Hierarchy {
         N = (!svd_tried && lf_ok_) ? Mat(lf_.null_basis()) : null_space(stack_rows(parts), rank_tol);
         haveN = true;
       }
-      add_free_curvature(H, N);
+      add_free_curvature(H, lazyN ? lf_.null_basis() : N);
     }
     if (!svd_tried && !multi) {  // (after the SVD's point: the same point, already outside)
       if (unconstrained(H, g, x, llt_, false) && inside(x, cons)) {
+        backend->last_iterations = 0;
+        return;
+      }
+    }
+    if (multi && !lowrank && exact_min_vars > 0 && n >= exact_min_vars && cons.n_in() == 0) {
+      // (first_exact without the low-rank form: the active set on H's Cholesky,
+      // from the closed-form point x, its unconstrained optimum)
+      llt_.compute(H);
+      const Eigen::LLT<Mat> &llt = llt_;
+      if (llt.info() == Eigen::Success &&
+          active_set_qp_with([&llt](const Mat &Bt, Mat &out) { out = llt.solve(Bt); }, x,
+                             IdentityRows{n}, cons.lb, cons.ub, ze_, nullptr, &x)) {
+        x.swap(ze_);
+        ++exact_solves;
         backend->last_iterations = 0;
         return;
       }
@@ -1079,11 +1237,59 @@ class Hierarchy {
                        rows ? &cons.u : nullptr, &cons.lb, &cons.ub);
   }
 
-  Mat R_, H0_;
-  Vec g0_;
+  // the first level's QP when its closed-form point x (the multi-part path:
+  // the QR form proved the rows well conditioned) leaves the box, exactly: at
+  // least exact_min_vars variables and no constraint rows; the same H as the
+  // backend would get (eps I + sum_p A_p^T W_p A_p, plus mu N N^T when the
+  // levels below reuse its null space: add_free_curvature's mu) in its
+  // row-space form (rowspace_inverse, Z = I), its unconstrained optimum x, the
+  // active set on the box (R = I).  x: the optimum; false (x untouched): the
+  // backend runs, as in the reference
+  bool first_exact(const std::vector<const Part *> &parts, const Constraints &cons, bool reused,
+                   Vec &x) {
+    const long n = cons.lb.size();
+    if (!lowrank || exact_min_vars <= 0 || n < exact_min_vars || cons.n_in() > 0) return false;
+    double mu = 0.0;
+    const double fd = damp_s0 > 0 ? damp_lmax * damp_lmax : 0.0;
+    if (reused && (free_curvature > 0 || fd > 0)) {  // (rows < n: N has columns)
+      double dmax = -kInf;
+      for (long j = 0; j < n; ++j) {  // max diag H, H = eps I + sum_p A_p^T W_p A_p
+        double d = eps;
+        for (const Part *p : parts)
+          for (long r = 0; r < p->A.rows(); ++r)
+            d += (p->per_row ? p->wrow[r] : p->w) * p->A(r, j) * p->A(r, j);
+        dmax = std::max(dmax, d);
+      }
+      mu = std::max(free_curvature * dmax, fd);
+    }
+    lf_.row_basis(Qr_);
+    lr_az_.clear();
+    lr_w_.clear();
+    lr_wrow_.clear();
+    for (const Part *p : parts) {
+      lr_az_.push_back(&p->A);
+      lr_w_.push_back(p->w);
+      lr_wrow_.push_back(p->per_row ? &p->wrow : nullptr);
+    }
+    if (!rowspace_inverse(lr_az_, lr_w_, lr_wrow_, Qr_, eps, mu, li_)) return false;
+    const LowRankInverse &li = li_;
+    if (!active_set_qp_with([&li](const Mat &Bt, Mat &out) { li.apply(Bt, out); }, x,
+                            IdentityRows{n}, cons.lb, cons.ub, ze_, nullptr, &x))
+      return false;
+    x.swap(ze_);
+    ++exact_solves;
+    return true;
+  }
+
+  Mat R_, H0_, M0_, G0_;
+  Vec g0_, bb_, cd_, y0_;
+  std::vector<long> ix_;
   // solve's and subproblem's workspaces
   Vec x_, g_, res_, dx_, z_, ze_, Rz_, lbx_, ubx_, lo_, up_;
-  Mat Z_, N_, H_;
+  NullBasis Z_;
+  Vec zz_;  // (subproblem: Z z when zz_ok_)
+  bool zz_ok_ = false;
+  Mat N_, H_;
   std::vector<Mat> AZs_, Aw_p_;
   std::vector<Vec> res_p_;
   size_t n_az_ = 0;
@@ -1095,10 +1301,10 @@ class Hierarchy {
   Mat Qr_, Zt_;  // (workspace)
   bool lf_ok_ = false;
   // the low-rank forms (LowRankInverse): the level's inverse, the complement
-  // rows C_ and their marks, u_, the row-space form's inputs; H_pending_: H not
+  // rows C_ (as C^T) and their marks, u_, the row-space form's inputs; H_pending_: H not
   // formed yet (the complement form), pend_parts_ the level's parts
   LowRankInverse li_;
-  Mat C_;
+  Mat C_, Gc_;  // (complement_level: C^T and C C^T)
   Vec u_;
   std::vector<char> mark_;
   std::vector<const Mat *> lr_az_;
