@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.native.humanoid_ab import humanoid_ab
 from tests.native.kkt import kkt_residual
 from wbc.native import available
 
@@ -153,37 +154,8 @@ def test_whole_body_lowrank_equals_the_cholesky_path(root):
     legs' rows of the feet's null basis are dependent); the form ran on every
     lower level, and the active set on it."""
     import wbc.native as native
-    from wbc.stack import load_stack
 
-    path = root / "tasks" / "humanoid.yaml"
-    a, b = load_stack(path), load_stack(path)
-    assert a.engine == "native"
-    b._native._eng.set_lowrank(False)
-    for s in (a, b):
-        s.solver.diagnostics = True
-    rng = np.random.default_rng(21)
-    robot = a.robot
-    q0 = robot.neutral()
-    lo, hi = robot.limits.q_min[6:] + 1e-3, robot.limits.q_max[6:] - 1e-3   # (the joints')
-    diffs, backend, n = [], [0, 0], 0
-    for scale in (0.1, 0.3):
-        for _ in range(40):
-            q = q0.copy()
-            q[7:] = np.clip(q0[7:] + rng.normal(0.0, scale, len(q0) - 7), lo, hi)
-            t = rng.normal(0.0, 0.3, 3) + [0.3, -0.3, 0.9]
-            for s in (a, b):
-                s.task("hand").set_target(t)
-            a._native.reset()
-            b._native.reset()
-            ca, cb = a.step(q), b.step(q)
-            n += 1
-            assert np.all(np.isfinite(ca.q_dot))
-            its = [list(s.solver.info.iterations) for s in (a, b)]
-            for i, it in enumerate(its):
-                backend[i] += any(it)
-            if any(its[0]) or any(its[1]) or a._native.skipped or b._native.skipped:
-                continue
-            diffs.append(float(np.max(np.abs(ca.q_dot - cb.q_dot))))
+    a, b, diffs, backend, n = humanoid_ab(root, lambda eng: eng.set_lowrank(False), 21)
     eng_a, eng_b = a._native._eng, b._native._eng
     assert eng_a.lowrank_solves() == 3 * n and eng_b.lowrank_solves() == 0
     assert eng_a.exact_solves > 100 and native.EXACT_QP_MIN_VARS == 8

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.native.humanoid_ab import humanoid_ab
 from wbc.native import available
 
 pytestmark = pytest.mark.skipif(not available(), reason="native extension not built")
@@ -91,37 +92,7 @@ def test_whole_body_chain_equals_the_dense_basis(root):
     entries: the same optimum of every level, to rounding, on the ticks where
     neither ran proxsuite; the active set ran on most ticks, proxsuite as often
     in both (the degenerate active sets are the states')."""
-    from wbc.stack import load_stack
-
-    path = root / "tasks" / "humanoid.yaml"
-    a, b = load_stack(path), load_stack(path)
-    assert a.engine == "native"
-    b._native._eng.set_null_chain(False)
-    for s in (a, b):
-        s.solver.diagnostics = True
-    rng = np.random.default_rng(33)
-    robot = a.robot
-    q0 = robot.neutral()
-    lo, hi = robot.limits.q_min[6:] + 1e-3, robot.limits.q_max[6:] - 1e-3   # (the joints')
-    diffs, backend, n = [], [0, 0], 0
-    for scale in (0.1, 0.3):
-        for _ in range(40):
-            q = q0.copy()
-            q[7:] = np.clip(q0[7:] + rng.normal(0.0, scale, len(q0) - 7), lo, hi)
-            t = rng.normal(0.0, 0.3, 3) + [0.3, -0.3, 0.9]
-            for s in (a, b):
-                s.task("hand").set_target(t)
-            a._native.reset()
-            b._native.reset()
-            ca, cb = a.step(q), b.step(q)
-            n += 1
-            assert np.all(np.isfinite(ca.q_dot))
-            its = [list(s.solver.info.iterations) for s in (a, b)]
-            for i, it in enumerate(its):
-                backend[i] += any(it)
-            if any(its[0]) or any(its[1]) or a._native.skipped or b._native.skipped:
-                continue
-            diffs.append(float(np.max(np.abs(ca.q_dot - cb.q_dot))))
+    a, b, diffs, backend, n = humanoid_ab(root, lambda eng: eng.set_null_chain(False), 33)
     assert a._native._eng.exact_solves > 100
     assert abs(backend[0] - backend[1]) <= 3, backend
     assert len(diffs) >= 40

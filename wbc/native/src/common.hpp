@@ -665,6 +665,22 @@ inline bool cholesky_lower(double *g, long m) {
   return true;
 }
 
+// y := (L L^T)^-1 y for the factor L at g (cholesky_lower's: column-major, its
+// lower triangle), the two triangular solves in plain loops
+inline void cholesky_solve_lower(const double *g, long m, Vec &y) {
+  for (long i = 0; i < m; ++i) {  // L y' = y
+    double s = y[i];
+    for (long k = 0; k < i; ++k) s -= g[k * m + i] * y[k];
+    y[i] = s / g[i * m + i];
+  }
+  for (long i = m - 1; i >= 0; --i) {  // L^T y = y'
+    double s = y[i];
+    const double *li = g + i * m;
+    for (long k = i + 1; k < m; ++k) s -= li[k] * y[k];
+    y[i] = s / li[i];
+  }
+}
+
 // y = (A A^T + c I)^-1 b for a few rows A (m x n): A A^T as the sum of its
 // columns' outer products, Cholesky and the two triangular solves in plain loops
 // (G: workspace; its lower triangle holds L); false when the Cholesky fails
@@ -684,17 +700,7 @@ inline bool small_spd_solve_with(const Mat &A, Diag &&c, const Vec &b, Mat &G, V
   for (long j = 0; j < m; ++j) g[j * m + j] += c(j);
   if (!cholesky_lower(g, m)) return false;  // G = L L^T
   y = b;
-  for (long i = 0; i < m; ++i) {  // L y' = b
-    double s = y[i];
-    for (long k = 0; k < i; ++k) s -= g[k * m + i] * y[k];
-    y[i] = s / g[i * m + i];
-  }
-  for (long i = m - 1; i >= 0; --i) {  // L^T y = y'
-    double s = y[i];
-    const double *li = g + i * m;
-    for (long k = i + 1; k < m; ++k) s -= li[k] * y[k];
-    y[i] = s / li[i];
-  }
+  cholesky_solve_lower(g, m, y);
   return true;
 }
 // y = (M M^T + diag(c))^-1 b from the QR of M^T (qr: M^T = Q R, m columns):
@@ -714,17 +720,7 @@ inline bool qr_spd_solve(const SmallQR &qr, const Vec &c, const Vec &b, Mat &G, 
   double *g = G.data();
   if (!cholesky_lower(g, m)) return false;
   y = b;
-  for (long i = 0; i < m; ++i) {  // L y' = b
-    double s = y[i];
-    for (long k = 0; k < i; ++k) s -= g[k * m + i] * y[k];
-    y[i] = s / g[i * m + i];
-  }
-  for (long i = m - 1; i >= 0; --i) {  // L^T y = y'
-    double s = y[i];
-    const double *li = g + i * m;
-    for (long k = i + 1; k < m; ++k) s -= li[k] * y[k];
-    y[i] = s / li[i];
-  }
+  cholesky_solve_lower(g, m, y);
   return true;
 }
 
