@@ -9,6 +9,17 @@ control, the default scenario) at the arrival time ``T_ARRIVE``.  The forearm
 stops where its surface would be ``GAP`` m from the arm's capsules if the arm
 did not avoid, holds ``HOLD`` s, and leaves the way it came.
 
+An approach must not strike the carried box: a forearm that hits the box shakes
+the squeeze whatever the arm does, which tests something other than the
+avoidance (the world reports it as ``obstacle_box`` events).  Every path is
+checked against the box of the same obstacle-free carry, at every sweep speed:
+its surface must stay ``BOX_CLEARANCE`` m from the box's.  A horizontal
+approach that does not is tilted upwards, in ``TILT_STEP`` steps, until it
+does; a path that cannot be made to is an error.  Straight in front at the
+elbow's height, the forearm starts beside the box's far corner, where the
+partner's hands are, and at 0.3 m/s it struck the box at 1.15 s while the box
+stood on its stand (session 12), so "front" comes from in front and above.
+
 Each path is plain waypoints (minimum jerk between them, docs/world.md): at
 rest at ``START`` m from its closest point until ``t_go``, then at the
 closest point at ``T_ARRIVE``.  A minimum-jerk move of ``D`` m in ``T`` s peaks
@@ -45,6 +56,11 @@ GAP = 0.03
 #: the peak speed the files are written at (m/s), and the speeds the sweeps run
 SPEED = 0.6
 SPEEDS = (0.3, 0.5, 0.7, 1.0)
+#: the forearm's surface stays this far (m) from the box's at every speed: the
+#: partner's palms on the box's far face are 2 cm thick, and a margin
+BOX_CLEARANCE = 0.05
+#: a horizontal approach that strikes the box is tilted up in these steps (rad), at most MAX_TILT
+TILT_STEP, MAX_TILT = np.radians(5.0), np.radians(60.0)
 #: the elbow's link (its capsule is the sphere around joint e1)
 ELBOW = "right_lower_elbow"
 RADIUS, HALF = 0.045, 0.13
@@ -64,19 +80,92 @@ def t_go(speed: float, start: float = START, t_arrive: float = T_ARRIVE) -> floa
     return round(t_arrive - 1.875 * start / speed, 3)
 
 
-def elbow_at_arrival() -> tuple[np.ndarray, np.ndarray]:
-    """The obstacle-free carry's joints at ``T_ARRIVE`` and the elbow's position (m, world)."""
-    from wbc.stack import load_stack
+class BoxTrack:
+    """Where the box of an obstacle-free carry is: its centre at the world's
+    recorded times (m, world), its orientation (the carry holds the pad's, so
+    the box's yaw stays its start's; the tilt is under a degree) and half sizes (m)."""
+
+    def __init__(self, t: np.ndarray, centre: np.ndarray, R: np.ndarray, half: np.ndarray) -> None:
+        self.t, self.centre, self.R, self.half = t, centre, R, half
+
+    def gap(self, points: np.ndarray, k: int) -> float:
+        """The smallest distance (m) of ``points`` (n, 3) to the box at sample ``k``."""
+        local = (points - self.centre[k]) @ self.R          # in the box frame
+        out = np.maximum(np.abs(local) - self.half, 0.0)
+        return float(np.min(np.linalg.norm(out, axis=1)))
+
+
+def obstacle_free_carry():
+    """The obstacle-free carry (partner 1, force control, the default scenario):
+    its run and its box's track."""
     from wbc.transport.experiments import _scenario, carry, learn_from_teaching
+    from wbc.world.world import World
 
     sc = _scenario(None)
     stage, _ = learn_from_teaching(sc)
     run = carry(sc, stage, seed=1, force_control=True, obstacles=False)
+    w = World(sc)
+    try:
+        R = w.truth.box_pose()[1]
+    finally:
+        w.close()
+    h = run.history
+    return run, BoxTrack(np.asarray(h["t"], float), np.asarray(h["box_pos"], float), R,
+                         0.5 * np.asarray(sc.box.size, float))
+
+
+def elbow_at_arrival(run) -> tuple[np.ndarray, np.ndarray]:
+    """The carry's joints at ``T_ARRIVE`` and the elbow's position (m, world)."""
+    from wbc.stack import load_stack
+
     k = int(np.argmin(np.abs(run.log["t"] - T_ARRIVE)))
     q = run.log["q"][k]
     model = load_stack(ROOT / "tasks" / "carry.yaml").robot
     model.update(q)
     return q, model.frame_pose(model.frame_id(ELBOW)).translation.copy()
+
+
+def box_clearance(path_: list[dict], box: BoxTrack) -> float:
+    """How near (m) the forearm on ``path_`` comes to the box: its surface to
+    the box's, over the box's track (every 20 ms, points 1 cm apart on its axis)."""
+    from wbc.world.mjcf import rpy_to_matrix
+    from wbc.world.obstacles import ObstaclePath
+    from wbc.world.scenario import ObstacleConfig
+
+    p = ObstaclePath(ObstacleConfig(name="forearm", shape="capsule", size=[RADIUS, HALF],
+                                    path=path_))
+    s = np.linspace(-HALF, HALF, 27)[:, None]
+    best = np.inf
+    for k in range(0, len(box.t), 5):
+        centre = p.at(float(box.t[k]))[0]
+        axis = rpy_to_matrix(np.asarray(path_[0]["rpy"])) @ np.array([0.0, 0.0, 1.0])
+        best = min(best, box.gap(centre + s * axis, k) - RADIUS)
+    return best
+
+
+def tilted(d: np.ndarray, angle: float) -> np.ndarray:
+    """A horizontal approach direction ``d`` turned ``angle`` rad upwards."""
+    return np.cos(angle) * d + np.sin(angle) * np.array([0.0, 0.0, 1.0])
+
+
+def clear_direction(model, elbow: np.ndarray, d: np.ndarray, rpy, box: BoxTrack
+                    ) -> tuple[np.ndarray, float, np.ndarray]:
+    """The approach direction (the first of ``d`` tilted up by 0, ``TILT_STEP``,
+    ... rad) whose path clears the box by ``BOX_CLEARANCE`` at every speed of
+    ``SPEEDS``: ``(direction, tilt rad, closest centre)``."""
+    horizontal = abs(d[2]) < 1e-9
+    angle, worst = 0.0, -np.inf
+    while angle <= MAX_TILT + 1e-9:
+        u = tilted(d, angle) if horizontal else d
+        c = closest_point(model, elbow, u, rpy)
+        worst = min(box_clearance(path(c, u, rpy, v), box) for v in SPEEDS)
+        if worst >= BOX_CLEARANCE:
+            return u, angle, c
+        if not horizontal:
+            break
+        angle += TILT_STEP
+    raise SystemExit(f"approach {d.tolist()}: the forearm comes within {worst:.3f} m of the box "
+                     f"(needs {BOX_CLEARANCE} m) at some speed of {SPEEDS}")
 
 
 def surface_gap(model, centre: np.ndarray, rpy: tuple[float, float, float]) -> float:
@@ -117,12 +206,16 @@ def main() -> None:
     from wbc.stack import load_stack
 
     base = yaml.safe_load((ROOT / "scenarios" / "default.yaml").read_text())
-    q, elbow = elbow_at_arrival()
+    run, box = obstacle_free_carry()
+    q, elbow = elbow_at_arrival(run)
     model = load_stack(ROOT / "tasks" / "carry.yaml").robot
     model.update(q)
-    closest = {}
-    for name, (d, rpy, _) in APPROACHES.items():
-        closest[name] = closest_point(model, elbow, np.asarray(d, float), rpy)
+    closest, direction, how = {}, {}, {}
+    for name, (d, rpy, what) in APPROACHES.items():
+        direction[name], tilt, closest[name] = clear_direction(model, elbow, np.asarray(d, float),
+                                                               rpy, box)
+        how[name] = what if tilt == 0.0 else \
+            f"{what}, {np.degrees(tilt):.0f} deg above the horizontal (clear of the box)"
     out = ROOT / "scenarios" / "approaches"
     sweeps = ROOT / "sweeps" / "approaches"
     out.mkdir(exist_ok=True)
@@ -133,14 +226,14 @@ def main() -> None:
         sc = dict(base)
         sc["robot"] = dict(base["robot"], description="../../robots/baxter.yaml")
         sc["name"] = f"approach_{name}"
-        what = " and ".join(APPROACHES[m][2] for m, _ in members)
+        what = " and ".join(how[m] for m, _ in members)
         sc["description"] = (f"the default carry; a forearm comes {what}, peaking at {SPEED} m/s, "
                              f"closest ({GAP * 100:.0f} cm from an unavoiding arm) at "
                              f"{T_ARRIVE} s for {HOLD} s")
         sc["obstacles"] = [{"name": label if name == "two" else "forearm", "shape": "capsule",
                             "size": [RADIUS, HALF],
-                            "path": path(closest[m], np.asarray(APPROACHES[m][0], float),
-                                         APPROACHES[m][1], SPEED)} for m, label in members]
+                            "path": path(closest[m], direction[m], APPROACHES[m][1], SPEED)}
+                           for m, label in members]
         head = (f"# Written by tools/approach_scenarios.py (issue 20; its docstring says how):\n"
                 f"# the default carry with a forearm coming {what}.\n"
                 f"# Peak speed {SPEED} m/s: it leaves its start ({START} m out) at "
@@ -160,7 +253,10 @@ def main() -> None:
             f"# forearm's start time t_go = {T_ARRIVE} - 1.875 x {START} / v (s).\n"
             f"#   wbc sweep sweeps/approaches/{name}.yaml --out out/approach_{name}\n"
             + yaml.safe_dump(sw, sort_keys=False, default_flow_style=None))
-        print(f"{name}: closest centre {np.round(closest[members[0][0]], 3).tolist()}")
+        gap = min(box_clearance(path(closest[m], direction[m], APPROACHES[m][1], v), box)
+                  for m, _ in members for v in SPEEDS)
+        print(f"{name}: closest centre {np.round(closest[members[0][0]], 3).tolist()}, "
+              f"{gap * 100:.1f} cm from the box at the nearest")
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ METRICS: dict[str, tuple[str, str, float]] = {
     "min_obstacle_dist_m": ("closest obstacle", "mm", 1e3),
     "push_yield_correlation": ("push / yield correlation", "", 1.0),
     "collisions": ("collisions", "", 1.0),
+    "obstacle_box_contacts": ("obstacle struck the box", "", 1.0),
     "qp_failures": ("QP failures", "", 1.0),
     "joint_limit_violations": ("joint-limit violations", "", 1.0),
     "velocity_limit_violations": ("velocity-limit violations", "", 1.0),

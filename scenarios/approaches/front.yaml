@@ -1,10 +1,11 @@
 # Written by tools/approach_scenarios.py (issue 20; its docstring says how):
-# the default carry with a forearm coming at the elbow from in front, held upright.
+# the default carry with a forearm coming at the elbow from in front, held upright, 15 deg above the horizontal (clear of the box).
 # Peak speed 0.6 m/s: it leaves its start (0.6 m out) at path[1].t = 2.125 s
 # (t_go = 4.0 - 1.875 x 0.6 / v). All values SI.
 name: approach_front
 description: the default carry; a forearm comes at the elbow from in front, held upright,
-  peaking at 0.6 m/s, closest (3 cm from an unavoiding arm) at 4.0 s for 1.0 s
+  15 deg above the horizontal (clear of the box), peaking at 0.6 m/s, closest (3 cm
+  from an unavoiding arm) at 4.0 s for 1.0 s
 duration: 10.0
 seed: 0
 robot:
@@ -29,19 +30,19 @@ obstacles:
   size: [0.045, 0.13]
   path:
   - t: 0.0
-    pos: [1.0674, -0.5892, 0.2234]
+    pos: [1.047, -0.5891, 0.4289]
     rpy: [0.0, 0.0, 0.0]
   - t: 2.125
-    pos: [1.0674, -0.5892, 0.2234]
+    pos: [1.047, -0.5891, 0.4289]
     rpy: [0.0, 0.0, 0.0]
   - t: 4.0
-    pos: [0.4674, -0.5892, 0.2234]
+    pos: [0.4674, -0.5891, 0.2736]
     rpy: [0.0, 0.0, 0.0]
   - t: 5.0
-    pos: [0.4674, -0.5892, 0.2234]
+    pos: [0.4674, -0.5891, 0.2736]
     rpy: [0.0, 0.0, 0.0]
   - t: 6.5
-    pos: [1.0674, -0.5892, 0.2234]
+    pos: [1.047, -0.5891, 0.4289]
     rpy: [0.0, 0.0, 0.0]
 camera:
   enabled: true

@@ -3,7 +3,7 @@
 #   wbc sweep sweeps/approaches/front.yaml --out out/approach_front
 name: approach_front_speeds
 description: the obstacle carry, forearm at the elbow from in front, held upright,
-  at (0.3, 0.5, 0.7, 1.0) m/s peak
+  15 deg above the horizontal (clear of the box), at (0.3, 0.5, 0.7, 1.0) m/s peak
 scenario: ../../scenarios/approaches/front.yaml
 experiments: [obstacle]
 partners: 1-16

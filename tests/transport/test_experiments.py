@@ -187,6 +187,7 @@ def test_obstacle_partner_2_meets_the_targets(tmp_path):
     res = run_experiment("obstacle", tmp_path, seed=2)
     p = res["per_partner"]["partner_2"]
     assert p["min_obstacle_dist_m"] > 0.1 and p["collisions"] == 0
+    assert p["obstacle_box_contacts"] == 0       # the forearm comes at the arm, not the box
     assert p["force_err_max_N"] <= 2.5
     assert p["ee_dev_max_m"] <= 0.005
     assert p["qp_failures"] == 0 and p["joint_limit_violations"] == 0

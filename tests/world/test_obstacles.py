@@ -118,3 +118,29 @@ def test_a_link_between_two_obstacles_gets_a_pair_from_each(make_world):
     assert one[0].distance == pytest.approx(both[0].distance)
     with pytest.raises(ValueError, match="per must be"):
         world.truth.closest_pairs(0.5, per="capsule")
+
+
+def test_an_obstacle_striking_the_box_is_an_obstacle_box_event_not_a_collision(make_world):
+    """A ball driven down onto the box's top face (the box on its stand, held by
+    no one) and back up: the world says it struck the box, when, with what
+    force, and that it left; the arm was not touched, so no collision."""
+    world = make_world()
+    c, R = world.truth.box_pose()
+    top = c + R @ np.array([0.0, 0.0, 0.10])           # the 20 cm box's top face
+    ball = 0.03
+    above, pressed = top + [0.0, 0.0, 0.25], top + [0.0, 0.0, ball - 0.004]
+    obs = [{"name": "fist", "shape": "sphere", "size": [ball], "path": [
+        {"t": 0.0, "pos": above.tolist()}, {"t": 0.3, "pos": above.tolist()},
+        {"t": 0.8, "pos": pressed.tolist()}, {"t": 1.0, "pos": pressed.tolist()},
+        {"t": 1.4, "pos": above.tolist()}]}]
+    world = make_world(obstacles=obs)
+    world.robot.clock.sleep_until(1.6)
+    ev = world.truth.events
+    hit = ev.first("obstacle_box")
+    assert hit is not None and hit.detail["obstacle"] == "fist"
+    assert 0.3 < hit.time < 0.8 and hit.detail["force"] > 0.0
+    ends = ev.of("obstacle_box_end")
+    assert ends and 1.0 < ends[-1].time < 1.4
+    assert len(ends) == len(ev.of("obstacle_box"))         # every contact ended
+    assert ev.first("collision") is None
+

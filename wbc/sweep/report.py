@@ -31,7 +31,8 @@ METRICS: dict[str, tuple[str, str, float, bool, tuple[float, ...]]] = {
     "min_obstacle_dist_m": ("closest obstacle", "mm", 1e3, True, (0.1,)),
 }
 #: events counted per experiment: runs where it happened
-EVENTS = ("dropped", "crushed", "collisions", "qp_failures", "joint_limit_violations")
+EVENTS = ("dropped", "crushed", "collisions", "obstacle_box_contacts", "qp_failures",
+          "joint_limit_violations")
 
 
 def _values(rows: list[dict], key: str) -> np.ndarray:

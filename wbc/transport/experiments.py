@@ -257,6 +257,7 @@ def metrics(run: CarryRun, interference: bool = False) -> dict:
         "dropped": "drop" in kinds,
         "crushed": "crush" in kinds,
         "collisions": kinds.count("collision"),
+        "obstacle_box_contacts": kinds.count("obstacle_box"),
         "slips": kinds.count("slip"),
         "partner_slip_reflexes": len(run.felt_slips),
         "joint_limit_violations": int(np.sum((L["q"] < lo - 1e-6) | (L["q"] > hi + 1e-6))),

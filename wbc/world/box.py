@@ -32,7 +32,7 @@ partner), z up; the world frame is the robot's URDF root.  SI units.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -56,6 +56,8 @@ if TYPE_CHECKING:
     from wbc.world.mjcf import Mjcf
 
 BOX_BODY = "box"
+#: prefix of the contact sensors of each obstacle on the box
+BOX_SENSOR = "c_box_"
 BOX_GEOM = "box"
 STAND_GEOM = "stand"
 FLOOR_GEOM = "floor"
@@ -139,12 +141,16 @@ class ContactSums:
     support: bool = False      #: box touches the stand or the floor
     floor: bool = False        #: box touches the floor
     robot_obstacle: bool = False   #: a robot geom touches an obstacle
+    #: obstacles touching the box now, with the net normal force each exerts (N)
+    box_obstacle: dict[str, float] = field(default_factory=dict)
 
 
 def add_contact_sensors(mjcf: Mjcf, ee_pad_geom: str, hands_body: str, stand: bool,
                         obstacles: list[str], robot_root: str) -> None:
     """MuJoCo contact sensors (computed in C at every step) for the monitor:
-    net pad-box and hands-box forces, box-support and robot-obstacle contact."""
+    net pad-box and hands-box forces, box-support and robot-obstacle contact,
+    and each obstacle's net force on the box (an obstacle striking the carried
+    box is a disturbance of the world, not an avoidance the arm could make)."""
     s = mjcf.sensor
     mjcf.add(s, "contact", name="c_pad_box", geom1=ee_pad_geom, body2=BOX_BODY,
              data="found force", reduce="netforce")
@@ -157,6 +163,8 @@ def add_contact_sensors(mjcf: Mjcf, ee_pad_geom: str, hands_body: str, stand: bo
     for name in obstacles:
         mjcf.add(s, "contact", name=f"c_robot_{name}", subtree1=robot_root,
                  body2=f"obstacle/{name}", data="found")
+        mjcf.add(s, "contact", name=f"{BOX_SENSOR}{name}", body1=f"obstacle/{name}",
+                 body2=BOX_BODY, data="found force", reduce="netforce")
 
 
 class ContactScan:
@@ -178,6 +186,10 @@ class ContactScan:
         self.a_obst = [a for a in (adr(model.sensor(i).name) for i in range(model.nsensor)
                                    if model.sensor(i).name.startswith("c_robot_"))
                        if a is not None]
+        #: (obstacle name, sensor address) of each obstacle's contact with the box
+        self.a_box = [(model.sensor(i).name[len(BOX_SENSOR):], int(model.sensor_adr[i]))
+                      for i in range(model.nsensor)
+                      if model.sensor(i).name.startswith(BOX_SENSOR)]
         self.pad_body = pad_body
         self.u = np.asarray(u, float)
 
@@ -190,6 +202,9 @@ class ContactScan:
         out.floor = sd[self.a_floor] > 0
         out.support = out.floor or (self.a_stand is not None and sd[self.a_stand] > 0)
         out.robot_obstacle = any(sd[a] > 0 for a in self.a_obst)
+        for name, a in self.a_box:
+            if sd[a] > 0:
+                out.box_obstacle[name] = float(np.linalg.norm(sd[a + 1:a + 4]))
         return out
 
     def robot_obstacle_pairs(self, d: mujoco.MjData) -> list[tuple[int, int]]:

@@ -11,6 +11,10 @@ Kinds (NOTES.md section 5: "box never dropped or crushed", "no collision"):
 ``crush``        a normal force on the box above ``box.crush_force``
                  (``crush_end`` when it falls below 90 % of it)
 ``collision``    a robot link (or the pad) touches an obstacle (``collision_end``)
+``obstacle_box`` an obstacle touches the carried box (``obstacle_box_end``;
+                 ``force``: its net force on the box, N, at the first contact):
+                 a disturbance of the world the arm could not avoid, reported
+                 so that a scenario whose obstacle strikes the box is seen
 ``command_timeout``  no joint command for ``robot.servo.command_timeout``
 """
 

@@ -147,6 +147,7 @@ class World:
         self._geom_link[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, PAD_GEOM)] = PAD_BODY
         self._geom_obstacle = dict(zip(self.obstacles.geoms, self.obstacles.names, strict=True))
         self._collisions: set[tuple[str, str]] = set()
+        self._box_struck: set[str] = set()   # obstacles touching the box
         self.slip_threshold = slip_threshold(sc.box.mass, sc.box.friction, g)
 
         # ----------------------------------------------------------- the clock
@@ -258,6 +259,8 @@ class World:
             t, d.xpos[self.box_body], d.actuator_force[self.partner_actuators])
         if sums.robot_obstacle or self._collisions:
             self._collision_events(t_data)
+        if sums.box_obstacle or self._box_struck:
+            self._box_struck_events(t_data, sums.box_obstacle)
 
     def _collision_events(self, t: float) -> None:
         pairs = self.contacts.robot_obstacle_pairs(self.data)
@@ -268,6 +271,13 @@ class World:
         for link, obs in sorted(self._collisions - now):
             self.events.add(t, "collision_end", link=link, obstacle=obs)
         self._collisions = now
+
+    def _box_struck_events(self, t: float, now: dict[str, float]) -> None:
+        for obs in sorted(set(now) - self._box_struck):
+            self.events.add(t, "obstacle_box", obstacle=obs, force=now[obs])
+        for obs in sorted(self._box_struck - set(now)):
+            self.events.add(t, "obstacle_box_end", obstacle=obs)
+        self._box_struck = set(now)
 
     def _sample_ft(self, k: int) -> None:
         self.forward()
