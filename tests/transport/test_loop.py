@@ -288,6 +288,8 @@ class KinematicRobot:
         self.t = 0.0
         self.sent = []
         self.clock = self
+        #: N, a force added to the sample (sensor frame)
+        self.extra = np.zeros(3)
 
     def now(self):
         return self.t
@@ -300,7 +302,8 @@ class KinematicRobot:
 
     def wrench(self):
         k = int(self.t / 0.02 + 1e-9)
-        return self._ws(0.02 * k, k, np.array([0.0, 0.0, -6.0]), np.zeros(3), self.ft_frame)
+        return self._ws(0.02 * k, k, np.array([0.0, 0.0, -6.0]) + self.extra, np.zeros(3),
+                        self.ft_frame)
 
     def depth_frame(self):
         return None
@@ -353,8 +356,9 @@ def test_observers_are_told_of_each_run_and_tick_and_nothing_is_wrapped(kinemati
 
     robot, ctrl, _ = kinematic()
     obs = ctrl.observe(Events())
-    assert ctrl.pipeline.names == ("sense", "servo", "obstacles", "separation", "targets",
-                                   "force", "load", "lift", "stack", "guard", "command", "log")
+    assert ctrl.pipeline.names == ("sense", "servo", "obstacles", "separation", "partner_pace",
+                                   "targets", "force", "load", "lift", "stack", "guard",
+                                   "command", "log")
     ctrl.run(0.05)
     ctrl.run(0.02)
     assert obs.events == [("start", 5), *[("tick", k) for k in range(5)], ("end", 5),
@@ -433,8 +437,9 @@ def test_the_lift_stage_runs_after_the_force_stages_and_moves_the_target_up(kine
     without the stage plus ``(0, 0, Δz)`` of the stage, and the EE, commanded to
     ``x_d + offset``, is that much higher.  Off (the default): no stage."""
     robot, ctrl, _ = kinematic(lift={"enabled": True})
-    assert ctrl.pipeline.names == ("sense", "servo", "obstacles", "separation", "targets",
-                                   "force", "load", "lift", "stack", "guard", "command", "log")
+    assert ctrl.pipeline.names == ("sense", "servo", "obstacles", "separation", "partner_pace",
+                                   "targets", "force", "load", "lift", "stack", "guard",
+                                   "command", "log")
     assert ctrl.pipeline["lift"].vertical_force(SimpleNamespace(
         R=ctrl.model.ee_pose().rotation, wrench=robot.wrench())) < -1.0   # pushing down
     log = ctrl.run(0.9).arrays()
@@ -450,3 +455,38 @@ def test_the_lift_stage_runs_after_the_force_stages_and_moves_the_target_up(kine
     assert np.all(np.diff(d[t >= 0.5, 2]) >= -1e-9)       # rising steadily: no ringing
     rise = log["ee"][-1, 2] - log2["ee"][-1, 2]
     assert rise == pytest.approx(d[-1, 2], abs=0.3e-3)    # the arm follows the offset
+
+
+def test_the_partner_pace_slows_the_phase_while_the_box_is_held_back(kinematic):
+    """A steady 5 N on the pad against the carry (world -y, the teacher stage's
+    direction) from the F/T: after the cue the pace settles on
+    1 / (1 + (e / 3)^2), e the part of it along the path's direction across the
+    squeeze axis (wbc/control/phase_coupling.py), and the DMP target has
+    gone that much less far; without the stage (``pacing: {enabled: false}``)
+    the same run keeps full pace."""
+    robot, ctrl, stage = kinematic()
+    names = ctrl.pipeline.names
+    assert names.index("partner_pace") == names.index("targets") - 1
+    R = ctrl.model.ee_pose().rotation
+    robot.extra = R.T @ np.array([0.0, -5.0, 0.0])
+    log = ctrl.run(2.5).arrays()
+    robot2, ctrl2, _ = kinematic(pacing={"enabled": False})
+    assert "partner_pace" not in ctrl2.pipeline.names
+    robot2.extra = robot.extra
+    log2 = ctrl2.run(2.5).arrays()
+    t, cue = log["t"], ctrl.config.start_time
+    # (the sample in the world, against the path's part across the squeeze axis
+    # R[:, 2]: PartnerPacing.shear_against, checked on its closed form in
+    # tests/control/test_phase_coupling.py)
+    from wbc.control.phase_coupling import PartnerPacing
+
+    e = PartnerPacing.shear_against(R @ (np.array([0.0, 0.0, -6.0]) + robot.extra),
+                                    np.array([0.0, 1.0, 0.0]), R[:, 2])
+    assert e > 4.0
+    settled = t >= cue + 1.2                    # ten of the filter's 0.1 s time constants
+    np.testing.assert_allclose(log["pace"][settled], 1.0 / (1.0 + (e / 3.0) ** 2), rtol=1e-4)
+    assert np.all(log2["pace"] == 1.0) and np.all(log["pace"][t < cue] == 1.0)
+    gone = log["x_d"][-1, 1] - log["x_d"][0, 1]
+    gone2 = log2["x_d"][-1, 1] - log2["x_d"][0, 1]
+    assert 0.0 < gone < 0.5 * gone2
+    assert any("holds the box back" in m for m in ctrl.log.messages)

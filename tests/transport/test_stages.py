@@ -421,3 +421,40 @@ def test_record_writes_the_tick_as_one_row():
     rec.stopped(stopped)
     assert log.stopped == "force sensor silent" and log.messages[-1] == "t=2.00: last words"
     assert len(log.t) == 2
+
+
+# ------------------------------------------------------------------ partner_pace
+def test_partner_pace_scales_the_pace_by_the_shear_against_the_carry_after_the_cue():
+    """The F/T force (sensor frame, turned to the world by the held EE
+    orientation R) against the targets' path direction slows the pace by the
+    phase coupling's factor; before the cue, or with the phase already held,
+    it leaves the pace alone; it says once that it slowed the carry and once
+    that the pace is back."""
+    from wbc.control.phase_coupling import PartnerPacing
+    from wbc.transport.stages import PartnerPace
+
+    R = pin.utils.rotate("y", np.pi / 2)           # the squeeze axis (sensor z) is the world's x
+    targets = SimpleNamespace(start_time=1.0,
+                              last=SimpleNamespace(velocity=np.array([0.0, 0.05, 0.0])))
+    stage = PartnerPace(PartnerPacing(shear_scale=3.0, time_constant=0.0), targets, 0.01)
+
+    def tick(t, fy, pace=1.0):
+        w = WrenchSample(t, 0, np.array([0.0, fy, -12.0]), np.zeros(3), "ee")
+        return _tick(int(t * 100), t, wrench=w, R=R, pace=pace)
+
+    early = tick(0.5, -6.0)
+    stage(early)
+    assert early.pace == 1.0 and not early.messages
+    held = tick(1.5, -6.0, pace=0.0)
+    stage(held)
+    assert held.pace == 0.0
+    slow = tick(1.6, -6.0, pace=0.8)               # 6 N back along the carry
+    stage(slow)
+    assert slow.pace == pytest.approx(0.8 / (1.0 + 2.0 ** 2))
+    assert len(slow.messages) == 1 and "holds the box back" in slow.messages[0]
+    again = tick(1.61, -6.0)
+    stage(again)
+    assert not again.messages
+    ahead = tick(1.7, +6.0)                        # the partner pushes ahead: full pace
+    stage(ahead)
+    assert ahead.pace == 1.0 and "caught up" in ahead.messages[0]

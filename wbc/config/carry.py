@@ -102,6 +102,22 @@ class OscillationConfig(Strict):
     release: PositiveFloat = 1.0
 
 
+class PacingConfig(Strict):
+    """The partner's pace (:mod:`wbc.control.phase_coupling`; a stage
+    ``partner_pace`` before ``targets``, with force control only): the shared
+    phase slows while the F/T feels the partner hold the box back along the
+    carry (docs/transport.md, "Session 12")."""
+
+    model_config = ConfigDict(frozen=True)
+
+    #: the stage on (with force control only)
+    enabled: bool = True
+    #: N, the shear against the carry at which the pace halves
+    shear_scale: PositiveFloat = 3.0
+    #: s, the pace factor's first-order filter
+    time_constant: NonNegative = 0.1
+
+
 class LiftConfig(Strict):
     """The lift-off's vertical compliance (:mod:`wbc.transport.lift`, a stage
     ``lift`` after ``force``; docs/transport.md, "The lift-off's vertical
@@ -205,6 +221,9 @@ class CarryConfig(Strict):
     lift: LiftConfig = Field(default_factory=LiftConfig)
     #: the squeeze's oscillation guard (:class:`OscillationConfig`)
     oscillation: OscillationConfig = Field(default_factory=OscillationConfig)
+    #: the partner's pace (:class:`PacingConfig`): a stage ``partner_pace``
+    #: before ``targets``, with force control only
+    pacing: PacingConfig = Field(default_factory=PacingConfig)
 
     @model_validator(mode="after")
     def _servo_below_resync(self) -> CarryConfig:

@@ -159,7 +159,8 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
         hook(ctrl, world)
     log = ctrl.run(s.duration).arrays()
     run = CarryRun(seed, log, world.truth.history(), list(world.truth.events), s.carry.start_time,
-                   s.carry.start_time + stage.duration + 0.5,
+                   s.carry.start_time + stage.duration + carry_delay(log, s.carry.start_time)
+                   + 0.5,
                    (model.limits.q_min, model.limits.q_max),
                    stack.repulsion.L_min if stack.repulsion else 0.1, ctrl.config.grasp_ramp,
                    tuple((i.start, i.delta, i.rise, i.hold) for i in s.partner.interference),
@@ -168,6 +169,15 @@ def carry(sc, stage, *, seed: int, force_control: bool, obstacles: bool,
                    else float("nan"))
     world.close()
     return run
+
+
+def carry_delay(log: dict, t_cue: float) -> float:
+    """How much later than its own duration the carry ends (s): ``Σ (1 − pace)
+    dt`` after the cue (the separation supervisor's and the partner's pace)."""
+    if "pace" not in log or len(log["t"]) < 2:
+        return 0.0
+    after = np.asarray(log["t"]) >= t_cue
+    return float(np.sum(1.0 - np.asarray(log["pace"])[after]) * (log["t"][1] - log["t"][0]))
 
 
 def perception_config(stack, path: str | Path | None = None):
@@ -273,10 +283,10 @@ def metrics(run: CarryRun, interference: bool = False) -> dict:
         ht = np.asarray(run.history["t"], float)
         out["partner_pace_min"] = float(np.min(pp))
         out["partner_held_s"] = float(np.sum((1.0 - pp[1:]) * np.diff(ht)))
-    if "pace" in L and len(L["pace"]) > 1:     # the carry's pace (the separation supervisor's)
+    if "pace" in L and len(L["pace"]) > 1:     # the carry's pace (the supervisor's, the partner's)
         after = t >= run.t_cue
         out["pace_min"] = float(np.min(L["pace"][after])) if after.any() else 1.0
-        out["carry_delay_s"] = float(np.sum(1.0 - L["pace"][after]) * (t[1] - t[0]))
+        out["carry_delay_s"] = carry_delay(L, run.t_cue)
     if interference:
         out.update(interference_metrics(run))
     return out

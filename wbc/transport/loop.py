@@ -12,7 +12,10 @@ on one :class:`~wbc.transport.tick.Tick`:
    ``separation``, the separation supervisor (:mod:`wbc.transport.supervisor`,
    with a repulsion): an obstacle inside ``L_min`` slows the phase, then holds
    it, while the repulsion pushes the arm away (or ISO/TS 15066's speed and
-   separation monitoring, ``separation.speed_monitoring: iso``);
+   separation monitoring, ``separation.speed_monitoring: iso``); then, with
+   force control, ``partner_pace``: the pace scaled down while the F/T feels
+   the partner hold the box back along the carry (phase stopping,
+   :mod:`wbc.control.phase_coupling`);
 3. ``targets``: the stage primitive's step at that pace: the DMP target
    position and velocity (world) and the expected squeeze force (N), on one
    phase; before the cue the expected force is ramped in from zero over
@@ -88,6 +91,7 @@ import numpy as np
 from wbc.config.carry import CarryConfig, load_carry_config
 from wbc.control.admittance import AdmittanceController
 from wbc.control.oscillation import oscillation_guard
+from wbc.control.phase_coupling import PartnerPacing
 from wbc.control.servo_lead import SelfMotionLead
 from wbc.control.wrench_gate import WrenchGate
 from wbc.errors import ConfigError
@@ -98,7 +102,17 @@ from wbc.transport.lift import VerticalCompliance
 from wbc.transport.monitors import add_monitors
 from wbc.transport.pipeline import Pipeline
 from wbc.transport.posture import TaskReference, posture_policy
-from wbc.transport.stages import CarryStage, Force, Obstacles, Record, Send, Sense, Solve, Targets
+from wbc.transport.stages import (
+    CarryStage,
+    Force,
+    Obstacles,
+    PartnerPace,
+    Record,
+    Send,
+    Sense,
+    Solve,
+    Targets,
+)
 from wbc.transport.supervisor import SeparationSupervisor
 from wbc.transport.tick import ControlLog, Tick
 
@@ -254,6 +268,11 @@ class CarryController:
             self.command,
             self.record,
         ])
+        if cfg.pacing.enabled and admittance is not None:   # wbc/control/phase_coupling.py
+            p = cfg.pacing
+            self.pipeline.insert(PartnerPace(PartnerPacing(p.shear_scale, p.time_constant),
+                                             self.pipeline["targets"], self.dt),
+                                 before="targets")
         if cfg.lift.enabled and admittance is not None:   # wbc/transport/lift.py
             self.pipeline.insert(VerticalCompliance.from_config(cfg.lift, self.dt,
                                                                 cfg.start_time), after="force")

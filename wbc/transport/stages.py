@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from wbc.control.admittance import AdmittanceController, ForceStatus
 from wbc.control.oscillation import OscillationGuard
+from wbc.control.phase_coupling import PartnerPacing
 from wbc.control.servo_lead import SelfMotionLead
 from wbc.control.wrench_gate import WrenchGate
 from wbc.interface import ObstacleSource, RobotInterface
@@ -130,6 +131,39 @@ class Obstacles:
             tick.say(f"obstacle source stale (speed scale {tick.pace:.2f}): slowing the carry")
         elif tick.pace >= 1.0 > was and tick.k > 0:
             tick.say("obstacle source fresh again: full pace")
+
+
+class PartnerPace:
+    """``"partner_pace"``: the pace scaled down while the partner holds the box
+    back (:mod:`wbc.control.phase_coupling`): from the latest F/T sample (in
+    the world with the held EE orientation ``R``) against the direction of the
+    ``targets`` stage's last sample; only after the cue, when the phase moves.
+    Says when it first slows the carry below half pace, and when it is back."""
+
+    name = "partner_pace"
+
+    def __init__(self, pacing: PartnerPacing, targets: Targets, dt: float) -> None:
+        self.pacing = pacing
+        self.targets = targets
+        self.dt = float(dt)
+        self._slow = False
+
+    def __call__(self, tick: Tick) -> None:
+        w = tick.wrench
+        if w is None or tick.t < self.targets.start_time or tick.pace <= 0.0:
+            return
+        R = tick.R
+        r = self.pacing.step(R @ np.asarray(w.force, dtype=float),
+                             np.asarray(self.targets.last.velocity, dtype=float), R[:, 2],
+                             self.dt)
+        tick.pace *= r
+        if not self._slow and r < 0.5:
+            self._slow = True
+            tick.say(f"partner holds the box back ({self.pacing.shear:.1f} N against the "
+                     f"carry): the carry slowed to pace {r:.2f}")
+        elif self._slow and r > 0.9:
+            self._slow = False
+            tick.say("partner caught up: the carry's pace is back")
 
 
 class Targets:

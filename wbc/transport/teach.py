@@ -202,7 +202,7 @@ def teach_carry(scenario, n_demos: int = 4, seed: int = 0, grip: TeacherGrip | N
                                            grip)
         ctrl = CarryController(world.robot, stack, stage, CarryConfig(
             start_time=s.carry.start_time, sag_gain=TEACHING_SAG_GAIN, avoid_sag_gain=0.0,
-            servo_lead=False, oscillation={"enabled": False}),
+            servo_lead=False, oscillation={"enabled": False}, pacing={"enabled": False}),
             admittance=AdmittanceController())
         if hook is not None:
             hook(ctrl, world)
