@@ -26,8 +26,9 @@ Default values (the simulated Baxter of ``scenarios/``, docs/transport.md,
   (10 ms), the servos' ramp lag with the velocity feed-forward (~9 ms,
   wbc/world/servo.py): 57 ms, rounded up;
 - ``stopping_time`` 0.15 s: the carry's EE moves at <= 0.1 m/s; the joints'
-  acceleration limit (tasks/carry.yaml, 4 rad/s^2 on s0-e1) stops them from
-  the carry's 0.3-0.5 rad/s in 0.08-0.13 s;
+  acceleration limit (tasks/carry.yaml, 8 rad/s^2 on s0-e1 since session 12,
+  4 before) stops them from the carry's 0.3-0.5 rad/s in 0.04-0.06 s (0.08-0.13
+  s at 4); the value is kept, a margin over it;
 - ``sensor_uncertainty`` 0.02 m: the perception's voxel (2 cm); ``robot_uncertainty``
   0.01 m: the servos' deflection under the box (~0.03 rad at e1 over ~0.3 m);
 - ``stop_distance``: half of the repulsion's L_min (issue 20's floor at any
