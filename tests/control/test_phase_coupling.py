@@ -13,23 +13,25 @@ ALONG = np.array([0.0, 0.05, 0.0])       # the carry's path velocity (m/s, world
 
 
 def test_a_constant_shear_against_the_carry_settles_on_the_closed_form():
-    for e in (0.5, 3.0, 7.0):
-        p = PartnerPacing(shear_scale=3.0, time_constant=0.1)
-        for _ in range(400):
-            r = p.step(np.array([2.0, -e, -4.9]), ALONG, SQUEEZE, 0.01)
-        assert p.shear == pytest.approx(e)
-        assert r == pytest.approx(1.0 / (1.0 + (e / 3.0) ** 2), rel=1e-9)
-    assert PartnerPacing(shear_scale=3.0).target(3.0) == pytest.approx(0.5)
+    for e in (0.5, 1.5, 3.0, 7.0):
+        for band in (0.0, 1.5):
+            p = PartnerPacing(shear_scale=3.0, time_constant=0.1, deadband=band)
+            for _ in range(400):
+                r = p.step(np.array([2.0, -e, -4.9]), ALONG, SQUEEZE, 0.01)
+            assert p.shear == pytest.approx(e)
+            assert r == pytest.approx(1.0 / (1.0 + (max(e - band, 0.0) / 3.0) ** 2), rel=1e-9)
+    assert PartnerPacing(shear_scale=3.0, deadband=1.5).target(4.5) == pytest.approx(0.5)
+    assert PartnerPacing(deadband=1.5).target(1.5) == 1.0     # inside the band: full pace
 
 
 def test_the_factor_follows_a_first_order_filter():
-    p = PartnerPacing(shear_scale=2.0, time_constant=0.2)
+    p = PartnerPacing(shear_scale=2.0, time_constant=0.2, deadband=0.0)
     target = 1.0 / (1.0 + (4.0 / 2.0) ** 2)
     r, dt = 1.0, 0.01
     for _ in range(30):
         r += dt / (0.2 + dt) * (target - r)
         assert p.step(np.array([0.0, -4.0, 0.0]), ALONG, SQUEEZE, dt) == pytest.approx(r)
-    assert PartnerPacing(time_constant=0.0).step(np.array([0.0, -3.0, 0.0]), ALONG, SQUEEZE,
+    assert PartnerPacing(time_constant=0.0).step(np.array([0.0, -4.5, 0.0]), ALONG, SQUEEZE,
                                                  0.01) == pytest.approx(0.5)
 
 
@@ -68,6 +70,7 @@ def test_a_faulty_force_holds_the_factor_and_bad_settings_are_refused():
     assert p.step(np.array([np.nan, 0.0, 0.0]), ALONG, SQUEEZE, 0.01) == r
     p.reset()
     assert p.factor == 1.0 and p.shear == 0.0
-    for kw in ({"shear_scale": 0.0}, {"shear_scale": float("nan")}, {"time_constant": -0.1}):
+    for kw in ({"shear_scale": 0.0}, {"shear_scale": float("nan")}, {"time_constant": -0.1},
+               {"deadband": -1.0}, {"deadband": float("inf")}):
         with pytest.raises(ValueError):
             PartnerPacing(**kw)

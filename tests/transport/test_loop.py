@@ -460,7 +460,7 @@ def test_the_lift_stage_runs_after_the_force_stages_and_moves_the_target_up(kine
 def test_the_partner_pace_slows_the_phase_while_the_box_is_held_back(kinematic):
     """A steady 5 N on the pad against the carry (world -y, the teacher stage's
     direction) from the F/T: after the cue the pace settles on
-    1 / (1 + (e / 3)^2), e the part of it along the path's direction across the
+    1 / (1 + ((e - 1.5) / 3)^2), e the part of it along the path's direction across the
     squeeze axis (wbc/control/phase_coupling.py), and the DMP target has
     gone that much less far; without the stage (``pacing: {enabled: false}``)
     the same run keeps full pace."""
@@ -482,9 +482,11 @@ def test_the_partner_pace_slows_the_phase_while_the_box_is_held_back(kinematic):
 
     e = PartnerPacing.shear_against(R @ (np.array([0.0, 0.0, -6.0]) + robot.extra),
                                     np.array([0.0, 1.0, 0.0]), R[:, 2])
-    assert e > 4.0
+    assert e > ctrl.config.pacing.deadband + 2.0
     settled = t >= cue + 1.2                    # ten of the filter's 0.1 s time constants
-    np.testing.assert_allclose(log["pace"][settled], 1.0 / (1.0 + (e / 3.0) ** 2), rtol=1e-4)
+    band = ctrl.config.pacing.deadband
+    np.testing.assert_allclose(log["pace"][settled], 1.0 / (1.0 + ((e - band) / 3.0) ** 2),
+                               rtol=1e-4)
     assert np.all(log2["pace"] == 1.0) and np.all(log["pace"][t < cue] == 1.0)
     gone = log["x_d"][-1, 1] - log["x_d"][0, 1]
     gone2 = log2["x_d"][-1, 1] - log2["x_d"][0, 1]

@@ -436,7 +436,8 @@ def test_partner_pace_scales_the_pace_by_the_shear_against_the_carry_after_the_c
     R = pin.utils.rotate("y", np.pi / 2)           # the squeeze axis (sensor z) is the world's x
     targets = SimpleNamespace(start_time=1.0,
                               last=SimpleNamespace(velocity=np.array([0.0, 0.05, 0.0])))
-    stage = PartnerPace(PartnerPacing(shear_scale=3.0, time_constant=0.0), targets, 0.01)
+    stage = PartnerPace(PartnerPacing(shear_scale=3.0, time_constant=0.0, deadband=0.0), targets,
+                        0.01)
 
     def tick(t, fy, pace=1.0):
         w = WrenchSample(t, 0, np.array([0.0, fy, -12.0]), np.zeros(3), "ee")

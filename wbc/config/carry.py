@@ -112,7 +112,10 @@ class PacingConfig(Strict):
 
     #: the stage on (with force control only)
     enabled: bool = True
-    #: N, the shear against the carry at which the pace halves
+    #: N, the shear against the carry the pace ignores (a partner following
+    #: with their reaction delay) ...
+    deadband: NonNegative = 1.5
+    #: N, ... and the shear beyond it at which the pace halves
     shear_scale: PositiveFloat = 3.0
     #: s, the pace factor's first-order filter
     time_constant: NonNegative = 0.1

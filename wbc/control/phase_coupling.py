@@ -28,17 +28,21 @@ squeeze axis (m/s, the DMP sample's; the vertical and the squeeze axis are left
 to the lift and the admittance), the shear holding the robot back is
 ``e = max(0, −F·u)`` (N) and the pace factor's target
 
-    r* = 1 / (1 + (e / shear_scale)²),
+    r* = 1 / (1 + (max(0, e − deadband) / shear_scale)²),
 
 followed through a first-order filter of ``time_constant`` (s) so that the
 phase, and with it the pose task's feed-forward ``pace x_d'``, changes
 smoothly.  ``r`` multiplies the pace the stages before it allow (the obstacle
 source's, the separation supervisor's).  A partner who pushes ahead (``F·u > 0``)
 or stands still with the box (no path velocity) leaves the pace alone: the
-robot never speeds up past its own DMP.  ``shear_scale`` 3 N: the pace halves
-at a shear of 3 N, a third of what the pad's friction holds beyond the box's
-weight with the default box (0.6 x 13-18 N squeeze, 4.9 N weight per side);
-the partner's own yield (``pace_yield``) is 5-15 N.
+robot never speeds up past its own DMP.  ``deadband`` 1.5 N: a partner who
+follows with their reaction delay drags on the box by 0.2-1.2 N on average
+(partners 1-4, force control), and without it every carry ran ~0.8 s late,
+which moved the approaches' forearms onto other postures (docs/transport.md,
+"Session 12").  ``shear_scale`` 3 N: the pace halves at 4.5 N of shear, half
+of what the pad's friction holds across the carry beyond the box's weight
+with the default box (0.6 x 13-18 N squeeze against 4.9 N of weight per side:
+6-9.5 N); the partner's own yield (``pace_yield``) is 5-15 N.
 """
 
 from __future__ import annotations
@@ -53,12 +57,16 @@ class PartnerPacing:
     """``step(force, velocity, squeeze_axis, dt)``: the pace factor in (0, 1]
     for this tick; see the module docstring.
 
-    ``shear_scale``: N, the shear at which the target factor is 1/2;
-    ``time_constant``: s, of the factor's first-order filter."""
+    ``shear_scale``: N, the shear beyond ``deadband`` (N) at which the target
+    factor is 1/2; ``time_constant``: s, of the factor's first-order filter."""
 
-    def __init__(self, shear_scale: float = 3.0, time_constant: float = 0.1) -> None:
+    def __init__(self, shear_scale: float = 3.0, time_constant: float = 0.1,
+                 deadband: float = 1.5) -> None:
         if not (np.isfinite(shear_scale) and shear_scale > 0):
             raise ValueError(f"shear_scale must be > 0 N, got {shear_scale}")
+        if not (np.isfinite(deadband) and deadband >= 0):
+            raise ValueError(f"deadband must be >= 0 N, got {deadband}")
+        self.deadband = float(deadband)
         if not (np.isfinite(time_constant) and time_constant >= 0):
             raise ValueError(f"time_constant must be >= 0 s, got {time_constant}")
         self.shear_scale = float(shear_scale)
@@ -85,8 +93,8 @@ class PartnerPacing:
         return max(0.0, -float(np.asarray(force, dtype=float) @ u) / speed)
 
     def target(self, shear: float) -> float:
-        """``r* = 1 / (1 + (e / shear_scale)²)`` for a shear ``e`` (N)."""
-        return 1.0 / (1.0 + (max(float(shear), 0.0) / self.shear_scale) ** 2)
+        """``r* = 1 / (1 + (max(0, e − deadband) / shear_scale)²)`` for a shear ``e`` (N)."""
+        return 1.0 / (1.0 + (max(float(shear) - self.deadband, 0.0) / self.shear_scale) ** 2)
 
     def step(self, force: np.ndarray, velocity: np.ndarray, squeeze_axis: np.ndarray,
              dt: float) -> float:

@@ -270,8 +270,8 @@ class CarryController:
         ])
         if cfg.pacing.enabled and admittance is not None:   # wbc/control/phase_coupling.py
             p = cfg.pacing
-            self.pipeline.insert(PartnerPace(PartnerPacing(p.shear_scale, p.time_constant),
-                                             self.pipeline["targets"], self.dt),
+            pacing = PartnerPacing(p.shear_scale, p.time_constant, p.deadband)
+            self.pipeline.insert(PartnerPace(pacing, self.pipeline["targets"], self.dt),
                                  before="targets")
         if cfg.lift.enabled and admittance is not None:   # wbc/transport/lift.py
             self.pipeline.insert(VerticalCompliance.from_config(cfg.lift, self.dt,
