@@ -27,8 +27,8 @@ from _common import ROBOTS, TASKS, Viewer, check, parser, sphere_points
 import wbc
 from wbc.profiles import min_jerk, min_jerk_derivatives
 
-A_MAX = {"right_s0": 4.0, "right_s1": 4.0, "right_e0": 4.0, "right_e1": 4.0,
-         "right_w0": 8.0, "right_w1": 8.0, "right_w2": 8.0}      # rad/s^2, as carry.yaml
+A_MAX = {"right_s0": 8.0, "right_s1": 8.0, "right_e0": 8.0, "right_e1": 8.0,
+         "right_w0": 16.0, "right_w1": 16.0, "right_w2": 16.0}   # rad/s^2, as carry.yaml
 MOVE = np.array([0.0, 0.2, 0.0])                                 # m, world, in 2 s
 
 

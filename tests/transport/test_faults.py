@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.conftest import ROOT
 from tests.transport.conftest import clear_scenario
 
 
@@ -29,6 +30,14 @@ def runs():
         return cache[key]
 
     return get
+
+
+def _carry_a_max() -> np.ndarray:
+    """The carry stack's joint acceleration limit (rad/s², tasks/carry.yaml)."""
+    from wbc.stack import load_stack
+
+    stack = load_stack(ROOT / "tasks" / "carry.yaml")
+    return next(lim for lim in stack.limits if lim.name == "joint_acceleration").a_max
 
 
 def _t(msg: str) -> float:
@@ -171,7 +180,7 @@ def test_a_servo_that_does_not_follow_holds_then_stops_naming_the_joint(runs, na
     # forbids), then stays put
     dt = t[1] - t[0]
     v = np.diff(q_cmd[held], axis=0) / dt
-    a_max = np.array([4.0] * 4 + [8.0] * 3)                   # tasks/carry.yaml
+    a_max = _carry_a_max()                                     # tasks/carry.yaml
     assert np.all(np.abs(np.diff(v, axis=0)) <= a_max * dt + 1e-9)
     rest = int(np.ceil(np.abs(v[0]) / (a_max * dt)).max()) + 1
     assert rest < len(v) - 2

@@ -36,12 +36,17 @@ integrated into the next tick's command.
 
 ``M`` is the controller's own model's (pinocchio's CRBA of the URDF: no rotor
 inertia, no carried load), ``Kp`` the robot description's ``position_gains``
-(Rethink's published gains for Baxter, robots/baxter.yaml).  Two bounds, each
-said once in the log when it acts: the torque asked for, ``M N q''``, stays
-within the URDF's effort limits (a stack without an acceleration limit can
-step ``q'`` in one tick: ``q''`` of hundreds of rad/s²), and the sent command
-within the model's joint limits.  In the carry (``a_max`` 4-8 rad/s²,
-tasks/carry.yaml) neither acts: the lead's largest is ~25 mrad on ``s0``.
+(Rethink's published gains for Baxter, robots/baxter.yaml).  Three bounds:
+the torque asked for, ``M N q''``, stays within the URDF's effort limits (a
+stack without an acceleration limit can step ``q'`` in one tick: ``q''`` of
+hundreds of rad/s²) and the sent command within the model's joint limits,
+each said once in the log when it acts; and the lead changes from one tick to
+the next by at most what ``θ_d``'s own step leaves of ``v_max dt``, so the
+commands sent never step faster than the joints' velocity limits (with
+``a_max`` 8 rad/s², tasks/carry.yaml, an obstacle that appears inside
+``L_min`` took ``q''`` to the limit in one tick, and the lead, ~9 mrad per
+rad/s² on ``s0``, stepped the command by 2.6 ``v_max dt``; in the default
+obstacle carry it acts on 5-8 ticks, unsaid, as the stack's own limits).
 """
 
 from __future__ import annotations
@@ -94,10 +99,13 @@ class SelfMotionLead:
                               field="position_gains", value=dict(gains))
         self.dt = float(dt)
         self.lo, self.hi = model.limits.q_min, model.limits.q_max
+        #: rad/s, the joints' velocity limits: the sent commands never step faster
+        self.v_max = np.asarray(model.limits.v_max, dtype=float)
         effort = np.asarray(self.model.effortLimit, dtype=float)
         self.effort = np.where(np.isfinite(effort) & (effort > 0), effort, np.inf)
         self.say = say or (lambda _msg: None)
         self._dq: np.ndarray | None = None
+        self._cmd: np.ndarray | None = None      # the last command θ_d (rad)
         self._said: set[str] = set()
         #: the last lead sent (rad), for the log and the tests
         self.last = np.zeros(self.model.nv)
@@ -105,6 +113,7 @@ class SelfMotionLead:
     def reset(self) -> None:
         """Forget the previous command (a stop, a fault): the next tick has no lead."""
         self._dq = None
+        self._cmd = None
         self.last = np.zeros(self.model.nv)
 
     def acceleration_lead(self, q: np.ndarray, ddq: np.ndarray) -> np.ndarray:
@@ -130,17 +139,26 @@ class SelfMotionLead:
         dq = np.asarray(dq_cmd, dtype=float)
         prev, self._dq = self._dq, dq.copy()
         q = np.asarray(q, dtype=float)
-        if prev is None or not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+        q_cmd = np.asarray(q_cmd, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))
+                and np.all(np.isfinite(q_cmd))):
+            self._cmd = None
             self.last = np.zeros(self.model.nv)
             return self.last
+        cmd_prev, self._cmd = self._cmd, q_cmd.copy()
         w = min(max(float(weight), 0.0), 1.0) if np.isfinite(weight) else 0.0
-        if w == 0.0:
-            self.last = np.zeros(self.model.nv)
-            return self.last
-        lead = w * self.acceleration_lead(q, (dq - prev) / self.dt)
-        if not np.all(np.isfinite(lead)):
-            self.last = np.zeros(self.model.nv)
-            return self.last
+        lead = np.zeros(self.model.nv)
+        if prev is not None and w > 0.0:
+            lead = w * self.acceleration_lead(q, (dq - prev) / self.dt)
+            if not np.all(np.isfinite(lead)):
+                lead = np.zeros(self.model.nv)
+        if cmd_prev is not None:
+            # the lead changes by at most what θ_d's own step leaves of v_max dt,
+            # so the commands sent step no faster than the joints' velocity limits
+            # (not said: it acts on 5-8 ticks of every obstacle carry, as the
+            # stack's own acceleration limit does, unsaid)
+            room = np.maximum(self.v_max * self.dt - np.abs(q_cmd - cmd_prev), 0.0)
+            lead = np.clip(lead, self.last - room, self.last + room)
         sent = np.clip(q_cmd + lead, self.lo, self.hi)
         if not np.array_equal(sent, q_cmd + lead):
             self._note("servo lead: cut at a joint limit (the command sent stays within the "
