@@ -59,8 +59,14 @@ def test_no_command_is_ever_non_finite_or_past_a_limit(runs, name):
     c = run.check
     assert c["commands"] == len(run.sent) > 100
     assert c["finite"] and c["within_position"] and c["within_velocity"], c
-    # the targets move no faster than the velocity limits allow, the safe stop included
-    assert c["max_step_ratio"] <= 1.0 + 1e-9 and c["stop_step_ratio"] <= 1.0 + 1e-9, c
+    # the motion θ_d moves no faster than the velocity limits allow, and the command
+    # sent, θ_d plus the self-motion's lead (a torque feed-forward whose change is
+    # held to v_max dt a tick, wbc/control/servo_lead.py), steps by at most twice
+    # that; the safe stop, which sends no lead, within v_max dt
+    dt = run.log.t[1] - run.log.t[0]
+    theta = np.array(run.log.q_cmd)
+    assert np.all(np.abs(np.diff(theta, axis=0)) <= run.limits["v_max"] * dt + 1e-9)
+    assert c["max_step_ratio"] <= 2.0 + 1e-9 and c["stop_step_ratio"] <= 1.0 + 1e-9, c
     lim = run.limits
     q = np.array([s[1] for s in run.sent])
     assert np.all(q >= lim["q_min"]) and np.all(q <= lim["q_max"])

@@ -41,12 +41,15 @@ the torque asked for, ``M N q''``, stays within the URDF's effort limits (a
 stack without an acceleration limit can step ``q'`` in one tick: ``q''`` of
 hundreds of rad/s²) and the sent command within the model's joint limits,
 each said once in the log when it acts; and the lead changes from one tick to
-the next by at most what ``θ_d``'s own step leaves of ``v_max dt``, so the
-commands sent never step faster than the joints' velocity limits (with
-``a_max`` 8 rad/s², tasks/carry.yaml, an obstacle that appears inside
-``L_min`` took ``q''`` to the limit in one tick, and the lead, ~9 mrad per
-rad/s² on ``s0``, stepped the command by 2.6 ``v_max dt``; in the default
-obstacle carry it acts on 5-8 ticks, unsaid, as the stack's own limits).
+the next by at most ``v_max dt``, so that the command sent, ``θ_d`` (within
+``v_max dt`` a tick, the stack's velocity limit) plus the lead, steps by at
+most twice that (with ``a_max`` 8 rad/s², tasks/carry.yaml, an obstacle that
+appears inside ``L_min`` took ``q''`` to the limit in one tick, and the lead,
+~9 mrad per rad/s² on ``s0``, stepped the command by 2.6 ``v_max dt``).  Not
+what ``θ_d``'s step leaves of ``v_max dt``: at the velocity limit that froze
+the lead at a stale value, and in the separation supervisor's stop
+(``tests/transport/test_supervisor.py``, the repulsion at its maximum) the
+squeeze went 5.4 N off.
 """
 
 from __future__ import annotations
@@ -105,7 +108,6 @@ class SelfMotionLead:
         self.effort = np.where(np.isfinite(effort) & (effort > 0), effort, np.inf)
         self.say = say or (lambda _msg: None)
         self._dq: np.ndarray | None = None
-        self._cmd: np.ndarray | None = None      # the last command θ_d (rad)
         self._said: set[str] = set()
         #: the last lead sent (rad), for the log and the tests
         self.last = np.zeros(self.model.nv)
@@ -113,7 +115,6 @@ class SelfMotionLead:
     def reset(self) -> None:
         """Forget the previous command (a stop, a fault): the next tick has no lead."""
         self._dq = None
-        self._cmd = None
         self.last = np.zeros(self.model.nv)
 
     def acceleration_lead(self, q: np.ndarray, ddq: np.ndarray) -> np.ndarray:
@@ -142,23 +143,20 @@ class SelfMotionLead:
         q_cmd = np.asarray(q_cmd, dtype=float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))
                 and np.all(np.isfinite(q_cmd))):
-            self._cmd = None
             self.last = np.zeros(self.model.nv)
             return self.last
-        cmd_prev, self._cmd = self._cmd, q_cmd.copy()
         w = min(max(float(weight), 0.0), 1.0) if np.isfinite(weight) else 0.0
         lead = np.zeros(self.model.nv)
         if prev is not None and w > 0.0:
             lead = w * self.acceleration_lead(q, (dq - prev) / self.dt)
             if not np.all(np.isfinite(lead)):
                 lead = np.zeros(self.model.nv)
-        if cmd_prev is not None:
-            # the lead changes by at most what θ_d's own step leaves of v_max dt,
-            # so the commands sent step no faster than the joints' velocity limits
-            # (not said: it acts on 5-8 ticks of every obstacle carry, as the
-            # stack's own acceleration limit does, unsaid)
-            room = np.maximum(self.v_max * self.dt - np.abs(q_cmd - cmd_prev), 0.0)
-            lead = np.clip(lead, self.last - room, self.last + room)
+        # the lead changes by at most v_max dt a tick: with θ_d's own step (within
+        # v_max dt, the stack's velocity limit) the command sent steps by at most
+        # 2 v_max dt (not said: it acts in the obstacle carries, as the stack's own
+        # acceleration limit does, unsaid)
+        room = self.v_max * self.dt
+        lead = np.clip(lead, self.last - room, self.last + room)
         sent = np.clip(q_cmd + lead, self.lo, self.hi)
         if not np.array_equal(sent, q_cmd + lead):
             self._note("servo lead: cut at a joint limit (the command sent stays within the "
