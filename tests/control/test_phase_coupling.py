@@ -68,8 +68,6 @@ def test_a_faulty_force_holds_the_factor_and_bad_settings_are_refused():
     p = PartnerPacing(time_constant=0.0)
     r = p.step(np.array([0.0, -3.0, 0.0]), ALONG, SQUEEZE, 0.01)
     assert p.step(np.array([np.nan, 0.0, 0.0]), ALONG, SQUEEZE, 0.01) == r
-    p.reset()
-    assert p.factor == 1.0 and p.shear == 0.0
     for kw in ({"shear_scale": 0.0}, {"shear_scale": float("nan")}, {"time_constant": -0.1},
                {"deadband": -1.0}, {"deadband": float("inf")}):
         with pytest.raises(ValueError):

@@ -7,10 +7,9 @@ late, walks slower or yields to the robot's resistance a moment later
 (docs/world.md, "Held back") lags the robot along the carry.  The robot's arm
 is stiff along the path (the admittance acts on the squeeze axis only), so the
 lag becomes a shear on the box: the box is pulled backwards out of the pad's
-grip.  Over seeds 129-192 that shear made the box slide under the palms
-(``slip`` events, the partner's slip reflexes) and rock on the pad (the
-contact "pops" of partner 164): the largest force errors of ``force-control``
-(docs/transport.md, "Session 12").
+grip.  Partner 182 (seeds 129-192, force control) felt 3.6-4.4 N of it for 1.5
+s; the box slid under the palms and two slip reflexes followed, 3.13 N of
+error (docs/transport.md, "Session 12").
 
 Dynamical movement primitives have an answer for a robot that should not run
 ahead of what it is coupled to: *phase stopping* (Ijspeert, Nakanishi,
@@ -66,17 +65,14 @@ class PartnerPacing:
             raise ValueError(f"shear_scale must be > 0 N, got {shear_scale}")
         if not (np.isfinite(deadband) and deadband >= 0):
             raise ValueError(f"deadband must be >= 0 N, got {deadband}")
-        self.deadband = float(deadband)
         if not (np.isfinite(time_constant) and time_constant >= 0):
             raise ValueError(f"time_constant must be >= 0 s, got {time_constant}")
         self.shear_scale = float(shear_scale)
+        self.deadband = float(deadband)
         self.time_constant = float(time_constant)
         #: the factor (1 at rest) and the last shear (N) it was driven by
         self.factor = 1.0
         self.shear = 0.0
-
-    def reset(self) -> None:
-        self.factor, self.shear = 1.0, 0.0
 
     @staticmethod
     def shear_against(force: np.ndarray, velocity: np.ndarray, squeeze_axis: np.ndarray) -> float:

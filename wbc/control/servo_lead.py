@@ -102,7 +102,7 @@ class SelfMotionLead:
                               field="position_gains", value=dict(gains))
         self.dt = float(dt)
         self.lo, self.hi = model.limits.q_min, model.limits.q_max
-        #: rad/s, the joints' velocity limits: the sent commands never step faster
+        #: rad/s, the joints' velocity limits: the lead changes by at most v_max dt a tick
         self.v_max = np.asarray(model.limits.v_max, dtype=float)
         effort = np.asarray(self.model.effortLimit, dtype=float)
         self.effort = np.where(np.isfinite(effort) & (effort > 0), effort, np.inf)

@@ -141,7 +141,8 @@ class ContactSums:
     support: bool = False      #: box touches the stand or the floor
     floor: bool = False        #: box touches the floor
     robot_obstacle: bool = False   #: a robot geom touches an obstacle
-    #: obstacles touching the box now, with the net normal force each exerts (N)
+    #: obstacles touching the box now, with the magnitude of the net contact force
+    #: each exerts on it (N)
     box_obstacle: dict[str, float] = field(default_factory=dict)
 
 
