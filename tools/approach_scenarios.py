@@ -127,20 +127,17 @@ def elbow_at_arrival(run) -> tuple[np.ndarray, np.ndarray]:
 
 def box_clearance(path_: list[dict], box: BoxTrack) -> float:
     """How near (m) the forearm on ``path_`` comes to the box: its surface to
-    the box's, over the box's track (every 20 ms, points 1 cm apart on its axis)."""
+    the box's, over the box's track (every 20 ms, points 1 cm apart on its axis;
+    the axis is the first waypoint's, as on every approach path)."""
     from wbc.world.mjcf import rpy_to_matrix
     from wbc.world.obstacles import ObstaclePath
     from wbc.world.scenario import ObstacleConfig
 
     p = ObstaclePath(ObstacleConfig(name="forearm", shape="capsule", size=[RADIUS, HALF],
                                     path=path_))
-    s = np.linspace(-HALF, HALF, 27)[:, None]
-    best = np.inf
-    for k in range(0, len(box.t), 5):
-        centre = p.at(float(box.t[k]))[0]
-        axis = rpy_to_matrix(np.asarray(path_[0]["rpy"])) @ np.array([0.0, 0.0, 1.0])
-        best = min(best, box.gap(centre + s * axis, k) - RADIUS)
-    return best
+    along = np.linspace(-HALF, HALF, 27)[:, None] * (
+        rpy_to_matrix(np.asarray(path_[0]["rpy"])) @ np.array([0.0, 0.0, 1.0]))
+    return min(box.gap(p.at(float(t))[0] + along, k) for k, t in enumerate(box.t)) - RADIUS
 
 
 def tilted(d: np.ndarray, angle: float) -> np.ndarray:
