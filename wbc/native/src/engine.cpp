@@ -1267,6 +1267,39 @@ static py::tuple py_rollout(Engine &eng, py::handle q0_obj, int pose_id, CArray 
   return py::make_tuple(Q, QD, ok);
 }
 
+// a float64 C-contiguous array of n finite values, or null
+static const double *finite_vec(py::handle h, int n) {
+  using F64C = py::array_t<double, py::array::c_style>;
+  if (!py::isinstance<F64C>(h)) return nullptr;
+  auto a = py::reinterpret_borrow<py::array>(h);
+  if (a.ndim() != 1 || a.shape(0) != n) return nullptr;
+  const double *p = static_cast<const double *>(a.data());
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(p[i])) return nullptr;
+  return p;
+}
+
+// task.<name> when it is a writeable float64 C-contiguous array of n values; else
+// an empty object
+static py::object writable_vec(py::handle task, py::handle name, int n) {
+  using F64C = py::array_t<double, py::array::c_style>;
+  PyObject *tv = PyObject_GetAttr(task.ptr(), name.ptr());
+  if (!tv) throw py::error_already_set();
+  py::object obj = py::reinterpret_steal<py::object>(tv);
+  if (!py::isinstance<F64C>(obj)) return py::object();
+  auto a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() != 1 || a.shape(0) != n || !a.writeable()) return py::object();
+  return obj;
+}
+
+// out[:] = v (or 0 without v); v may be out itself
+static void store_vec(py::handle out, const double *v, int n) {
+  double *d = static_cast<double *>(py::reinterpret_borrow<py::array>(out).mutable_data());
+  double tmp[6];
+  for (int i = 0; i < n; ++i) tmp[i] = v ? v[i] : 0.0;
+  for (int i = 0; i < n; ++i) d[i] = tmp[i];
+}
+
 // wbc.tasks.pose.PoseTask.set_target's store, compiled (the module's
 // _compiled_set_target): when pose is a pin.SE3 and velocity None or a float64
 // C array of 6, all finite, and the task's target_velocity a float64 C array of
@@ -1276,47 +1309,20 @@ static py::tuple py_rollout(Engine &eng, py::handle q0_obj, int pose_id, CArray 
 static bool py_pose_set_target(py::handle task, py::handle pose, py::handle velocity) {
   static py::handle s_target = intern("target"), s_desired = intern("_desired"),
                     s_vel = intern("target_velocity");
-  using F64C = py::array_t<double, py::array::c_style>;
   const SE3 *M = py_se3(pose.ptr());
   if (!M || !M->translation().allFinite() || !M->rotation().allFinite()) return false;
   const double *v = nullptr;
-  if (!velocity.is_none()) {
-    if (!py::isinstance<F64C>(velocity)) return false;
-    auto a = py::reinterpret_borrow<py::array>(velocity);
-    if (a.ndim() != 1 || a.shape(0) != 6) return false;
-    v = static_cast<const double *>(a.data());
-    for (int i = 0; i < 6; ++i)
-      if (!std::isfinite(v[i])) return false;
-  }
-  PyObject *tv = PyObject_GetAttr(task.ptr(), s_vel.ptr());
-  if (!tv) throw py::error_already_set();
-  py::object tv_obj = py::reinterpret_steal<py::object>(tv);
-  if (!py::isinstance<F64C>(tv_obj)) return false;
-  auto ta = py::reinterpret_borrow<py::array>(tv_obj);
-  if (ta.ndim() != 1 || ta.shape(0) != 6 || !ta.writeable()) return false;
+  if (!velocity.is_none() && !(v = finite_vec(velocity, 6))) return false;
+  py::object tv = writable_vec(task, s_vel, 6);
+  if (!tv) return false;
   PyObject *copy = py_new_se3(*M);
   if (!copy) throw py::error_already_set();
   py::object target = py::reinterpret_steal<py::object>(copy);
   if (PyObject_SetAttr(task.ptr(), s_target.ptr(), target.ptr()) != 0 ||
       PyObject_SetAttr(task.ptr(), s_desired.ptr(), Py_None) != 0)
     throw py::error_already_set();
-  double *d = static_cast<double *>(ta.mutable_data());
-  double tmp[6];  // (velocity may be target_velocity itself)
-  for (int i = 0; i < 6; ++i) tmp[i] = v ? v[i] : 0.0;
-  for (int i = 0; i < 6; ++i) d[i] = tmp[i];
+  store_vec(tv, v, 6);
   return true;
-}
-
-// a float64 C-contiguous array of 3 finite values, or null
-static const double *finite3(py::handle h) {
-  using F64C = py::array_t<double, py::array::c_style>;
-  if (!py::isinstance<F64C>(h)) return nullptr;
-  auto a = py::reinterpret_borrow<py::array>(h);
-  if (a.ndim() != 1 || a.shape(0) != 3) return nullptr;
-  const double *p = static_cast<const double *>(a.data());
-  for (int i = 0; i < 3; ++i)
-    if (!std::isfinite(p[i])) return nullptr;
-  return p;
 }
 
 // PositionTask.set_target's store (wbc.tasks.position._compiled_set_target): a
@@ -1327,26 +1333,18 @@ static const double *finite3(py::handle h) {
 // then runs, and raises on bad input).
 static bool py_position_set_target(py::handle task, py::handle position, py::handle velocity) {
   static py::handle s_target = intern("target"), s_vel = intern("target_velocity");
-  using F64C = py::array_t<double, py::array::c_style>;
-  const double *p = finite3(position);
+  const double *p = finite_vec(position, 3);
   if (!p) return false;
   const double *v = nullptr;
-  if (!velocity.is_none() && !(v = finite3(velocity))) return false;
-  PyObject *tv = PyObject_GetAttr(task.ptr(), s_vel.ptr());
-  if (!tv) throw py::error_already_set();
-  py::object tv_obj = py::reinterpret_steal<py::object>(tv);
-  if (!py::isinstance<F64C>(tv_obj)) return false;
-  auto ta = py::reinterpret_borrow<py::array>(tv_obj);
-  if (ta.ndim() != 1 || ta.shape(0) != 3 || !ta.writeable()) return false;
+  if (!velocity.is_none() && !(v = finite_vec(velocity, 3))) return false;
+  py::object tv = writable_vec(task, s_vel, 3);
+  if (!tv) return false;
   py::array_t<double> target(3);
   double *t = target.mutable_data();
   for (int i = 0; i < 3; ++i) t[i] = p[i];
   if (PyObject_SetAttr(task.ptr(), s_target.ptr(), target.ptr()) != 0)
     throw py::error_already_set();
-  double *d = static_cast<double *>(ta.mutable_data());
-  double tmp[3];  // (velocity may be target_velocity itself)
-  for (int i = 0; i < 3; ++i) tmp[i] = v ? v[i] : 0.0;
-  for (int i = 0; i < 3; ++i) d[i] = tmp[i];
+  store_vec(tv, v, 3);
   return true;
 }
 
