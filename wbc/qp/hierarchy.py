@@ -47,6 +47,23 @@ direction with the task's, where it is optimal to ``O(μ / σ²)`` (1e-6 of the
 task's scale).  A level left to ``ε`` (the last, with no minimum-norm stage
 after it) keeps its ``ε`` alone.
 
+The first level's curvature is centred on the box, not on ``x = 0``: it and
+its ``ε`` are centred on ``c_N = N N^T c`` (``c`` the centre of ``[lb, ub]``, 0
+where a bound is infinite, clipped into the box), i.e. the level is solved in
+``y = x - c_N``, which leaves its rows' values unchanged (``A c_N = 0``); then,
+within the set of its optima (``x* + N z`` in the box), its free directions
+are settled at least motion, ``min |x* + N z|²`` (the minimum-norm stage's
+QP; one free direction: an interval), which is what the levels below start
+from and what ``Constraints.below`` measures how far the first level went by.
+Where the box is symmetric about 0 (velocity limits) ``c_N = 0`` and nothing
+changes.  A joint acceleration limit centres the box on the previous command
+(:mod:`wbc.limits.joint_acceleration`): with the curvature ``λ_max²`` centred on
+0, the avoidance's running self-motion (1.2 rad/s) was pulled against the
+box, whose faces couple it with the task, and the level traded its task for
+it: the EE pose task's residual reached 120 mm/s with no bound active at the
+command, the EE 7.4 mm off (an obstacle from below at 0.7 m/s, partner 1);
+centred, the residual is 0 and the EE 1.9 mm off.
+
 Near-singular directions (singularity-robust damped least squares; Nakamura &
 Hanafusa 1986, Maciejewski & Klein 1988, Chiaverini 1997). The rank test
 (``rank_tol``, relative) decides which directions a level fixes; a direction
@@ -259,6 +276,7 @@ class HierarchicalSolver:
         self.backend_name = backend
         self.backend: Backend = make_backend(backend, n, **settings)
         self.info = SolveInfo()
+        self._centred = False   # (the first level was centred on the box: _first_level)
         #: record per-level iterations and residuals in :attr:`info` (costs a little)
         self.diagnostics = False
         self._eps_eye = self.regularization * np.eye(n)
@@ -361,6 +379,7 @@ class HierarchicalSolver:
         eps = self.regularization
         A0, b0, w0, _ = parts[0]
         svd_tried = need_null and len(parts) == 1 and A0.shape[0] < n and type(w0) is float
+        self._centred = False
         if svd_tried:
             U, s, Vt = lev.svd if lev.svd is not None else _svd(A0)
             r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
@@ -368,12 +387,17 @@ class HierarchicalSolver:
             lam2 = _lambda2(s[:r], self.damping_threshold, self.damping_max)
             c = eps / w0 if lam2 is None else (eps + lam2) / w0
             x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + c)))
+            cN = _free_centre(N, cons)   # (svd_tried: levels below reuse N)
+            if cN is not None:
+                x += cN
+                self._centred = True
             if bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
                     not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all())):
                 self.backend.last_iterations = 0
                 return x, N
         else:
             N = None
+            cN = None
         H = self._eps_eye.copy()
         g = np.zeros(n)
         for A, b, w, G in parts:
@@ -398,6 +422,11 @@ class HierarchicalSolver:
                 N = null_space(parts[0][0] if len(parts) == 1 else np.vstack([p[0] for p in parts]),
                                self.rank_tol)
             self._free_curvature(H, N)
+            if not svd_tried:
+                cN = _free_centre(N, cons)
+            if cN is not None:   # (the QP in y = x - c_N: H c_N = (ε + μ) c_N)
+                g -= H @ cN
+                self._centred = True
         if not svd_tried:   # (after the SVD's point: the same point, already outside)
             x = _unconstrained(H, g)
             if x is not None and bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
@@ -440,6 +469,10 @@ class HierarchicalSolver:
             if Z is None:
                 x, N = self._first_level(k, lev, cons, k != last, reused)
                 AZs = [p[0] for p in parts]
+                if self._centred:   # its free directions at least motion ("Free directions")
+                    np.minimum(np.maximum(x, lb, out=x), ub, out=x)
+                    x = x + N @ self._subproblem(len(levels) + 1, np.eye(N.shape[1]), N.T @ x,
+                                                 x, N, cons)
             else:
                 H = np.full((1, 1), eps) if free == 1 else eps * np.eye(free)
                 g = eps * (Z.T @ x)
@@ -487,6 +520,19 @@ class HierarchicalSolver:
                                       level=len(levels), status="nan")
             np.minimum(np.maximum(x, lb, out=x), ub, out=x)
         return x
+
+
+def _free_centre(N: np.ndarray, cons: Constraints) -> np.ndarray | None:
+    """``c_N = N N^T c``, the centre ``c`` of the box ``[lb, ub]`` (0 where a
+    bound is infinite, clipped into the box) in the free directions ``N`` of the
+    first level (module docstring, "Free directions"); None when it is 0."""
+    lb, ub = cons.lb, cons.ub
+    fin = np.isfinite(lb) & np.isfinite(ub)
+    c = np.where(fin, 0.5 * (np.where(fin, lb, 0.0) + np.where(fin, ub, 0.0)),
+                 np.minimum(np.maximum(0.0, lb), ub))
+    if not N.shape[1] or not c.any():
+        return None
+    return N @ (N.T @ c)
 
 
 def _interval_qp(h: float, g: float, r: np.ndarray, lo: np.ndarray, up: np.ndarray) -> float:

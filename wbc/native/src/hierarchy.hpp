@@ -568,6 +568,14 @@ class Hierarchy {
         first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN, lazyN,
                     x);
         haveX = true;
+        if (centred_) {  // its free directions at least motion (hierarchy.py, "Free directions")
+          clip_into(x, cons.lb, cons.ub);
+          Zr_.set_dense(lazyN ? lf_.null_basis() : N);
+          Zr_.tr_times(x, gr_);
+          const Mat I = Mat::Identity(Zr_.cols(), Zr_.cols());
+          const Vec &z = subproblem(L + 1, I, gr_, x, Zr_, cons, false);
+          add_step(Zr_, z, x);
+        }
       } else {
         Mat &H = H_;
         Vec &g = g_;
@@ -1092,6 +1100,33 @@ class Hierarchy {
     return mu;
   }
 
+  // hierarchy._free_centre: cN_ = N N^T c, c the centre of [lb, ub] (0 where a
+  // bound is infinite, clipped into the box), in the first level's free
+  // directions: N's columns, or, given Qr (an orthonormal basis of the rows, the
+  // QR form), c - Qr Qr^T c.  False (cN_ untouched) when c = 0 or nothing is free
+  bool free_centre(const Mat &N, const Mat *Qr, const Constraints &cons) {
+    const long n = cons.lb.size();
+    c_.resize(n);
+    bool any = false;
+    for (long j = 0; j < n; ++j) {
+      const double lo = cons.lb[j], hi = cons.ub[j];
+      const double c = (std::isfinite(lo) && std::isfinite(hi)) ? 0.5 * (lo + hi)
+                                                                : std::min(std::max(0.0, lo), hi);
+      c_[j] = c;
+      any = any || c != 0.0;
+    }
+    if (!any) return false;
+    if (Qr) {
+      if (Qr->cols() >= n) return false;
+      cN_ = c_;
+      cN_.noalias() -= *Qr * (Qr->transpose() * c_);
+    } else {
+      if (N.cols() == 0) return false;
+      cN_.noalias() = N * (N.transpose() * c_);
+    }
+    return true;
+  }
+
   // HierarchicalSolver._first_level
   // (lazyN: the null space is lf_'s QR form, N not formed)
   void first_level(int k, const std::vector<const Part *> &parts, bool need_null, bool reused,
@@ -1099,6 +1134,8 @@ class Hierarchy {
                    bool &lazyN, Vec &x) {
     haveN = false;
     lazyN = false;
+    bool &haveC = centred_;  // (the box's centre in the free directions, cN_: free_centre)
+    haveC = false;
     const Part &p0 = *parts[0];
     const long n = cons.lb.size();
     const bool svd_tried = need_null && parts.size() == 1 && p0.A.rows() < n && !p0.per_row;
@@ -1116,6 +1153,8 @@ class Hierarchy {
       N = f->N;
       haveN = true;
       wide_least_squares(*f, p0.b, eps, p0.w, damp_s0, damp_lmax, x);
+      haveC = free_centre(N, nullptr, cons);  // (svd_tried: the levels below reuse N)
+      if (haveC) x += cN_;
       if (inside(x, cons)) {
         backend->last_iterations = 0;
         return;
@@ -1158,6 +1197,11 @@ class Hierarchy {
             if (lf_.lazy) lazyN = true;
             else N = lf_.N;
             haveN = true;
+          }
+          if (reused) {
+            if (lazyN) lf_.row_basis(Qr_);
+            haveC = free_centre(N, lazyN ? &Qr_ : nullptr, cons);
+            if (haveC) x += cN_;
           }
           if (inside(x, cons) || first_exact(parts, cons, reused, x)) {
             backend->last_iterations = 0;
@@ -1211,6 +1255,8 @@ class Hierarchy {
         haveN = true;
       }
       add_free_curvature(H, lazyN ? lf_.null_basis() : N);
+      if (!svd_tried && !multi) haveC = free_centre(N, nullptr, cons);
+      if (haveC) g.noalias() -= H * cN_;  // (the QP in y = x - cN: H cN = (eps + mu) cN)
     }
     if (!svd_tried && !multi) {  // (after the SVD's point: the same point, already outside)
       if (unconstrained(H, g, x, llt_, false) && inside(x, cons)) {
@@ -1282,7 +1328,9 @@ class Hierarchy {
   }
 
   Mat R_, H0_, M0_, G0_;
-  Vec g0_, bb_, cd_, y0_;
+  Vec g0_, bb_, cd_, y0_, c_, cN_, gr_;
+  bool centred_ = false;  // (first_level: centred on the box, cN_)
+  NullBasis Zr_;  // (the first level's free directions, when centred_)
   std::vector<long> ix_;
   // solve's and subproblem's workspaces
   Vec x_, g_, res_, dx_, z_, ze_, Rz_, lbx_, ubx_, lo_, up_;
