@@ -93,6 +93,39 @@ def test_acceleration_limit_sequences(carry, regime):
         assert ca.beta == 1.0
 
 
+def test_a_running_self_motion_leaves_the_pose_level_exact(carry):
+    """The acceleration bound centred on a fast self-motion (the previous
+    command: one that meets the pose task's rows, plus 1.2 rad/s at its largest
+    joint along their free direction), no obstacle: the pose level's rows met exactly, its residual 0
+    (the first level's curvature centred on the box: wbc/qp/hierarchy.py, "Free
+    directions"; centred on 0 the level gave up ~0.1 m/s of its task); native
+    equal to Python."""
+    from wbc.qp.hierarchy import null_space
+
+    a, b = carry
+    rng = np.random.default_rng(8)
+    robot = a.robot
+    diffs, n = Diffs(), 0
+    while n < 30:
+        case = random_case(rng, a, outside=-0.2, target_step=0.002, moving=True)
+        robot.update(case.q)
+        a.pose.set_target(case.target, case.velocity)
+        A, rhs = a.pose.compute_rows(robot)
+        if np.linalg.svd(A, compute_uv=False)[-1] < 0.1:   # (the damping's, by design)
+            continue
+        N = null_space(A, 1e-9)[:, 0]
+        # (a command that met the rows, plus the self-motion)
+        prev = np.linalg.pinv(A) @ rhs + 1.2 * rng.choice([-1.0, 1.0]) * N / np.max(np.abs(N))
+        for s in (a, b):
+            _acc(s).command_sent(prev)
+        ca, cb = tick_both(a, b, case, [], cold=True)
+        assert ca.ok and cb.ok and not _acc(a).relaxed
+        assert a.solver.info.residuals[0] < 1e-8, a.solver.info.residuals
+        diffs.add(a, ca, cb)
+        n += 1
+    diffs.check()
+
+
 def test_acceleration_limit_relaxed_and_braking(carry):
     """Previous commands the position and velocity limits no longer allow, and
     joints at their limits at speed (braking): the same box, the same relaxed

@@ -97,3 +97,56 @@ def test_the_free_direction_s_curvature_is_what_makes_proxsuite_converge(stack):
     mu = stack.solver.free_curvature * np.max(np.diag(H))
     x = ProxsuiteBackend(robot.nv).solve(0, H + mu * N @ N.T, g, E, e, Constraints(lb, ub))
     np.testing.assert_allclose(A @ x, A @ ref, atol=1e-6)
+
+
+def _self_motion_case(stack, rng):
+    """The pose rows ``A x = b`` at random joints, and a box ``p ± a dt`` (an
+    acceleration limit's, ``a dt`` = 0.08 rad/s) centred on a command ``p`` that
+    meets them while moving 1.2 rad/s (at its largest joint) along the free
+    direction: the avoidance's running self-motion.  Joints where the rows'
+    singular values are all >= 0.1 (twice the near-singular damping's σ_0,
+    which trades the task near a singularity by design)."""
+    from wbc.qp.hierarchy import null_space
+
+    robot = stack.robot
+    lo, hi = robot.limits.q_min, robot.limits.q_max
+    while True:
+        q = lo + (hi - lo) * rng.uniform(0.2, 0.8, robot.nv)
+        robot.update(q)
+        stack.pose.set_target(robot.ee_pose() * pin.SE3(pin.exp3(rng.normal(0, 0.05, 3)),
+                                                        rng.normal(0, 0.01, 3)))
+        A, b = stack.pose.compute_rows(robot)
+        if np.linalg.svd(A, compute_uv=False)[-1] >= 0.1:
+            break
+    N = null_space(A, 1e-9)
+    n = N[:, 0] / np.max(np.abs(N[:, 0]))
+    p = np.linalg.pinv(A) @ b + 1.2 * rng.choice([-1.0, 1.0]) * n
+    return A, b, p - 0.08, p + 0.08
+
+
+def test_a_box_centred_on_a_running_self_motion_leaves_the_first_level_exact(stack):
+    """The first level's curvature is centred on the box (wbc/qp/hierarchy.py,
+    "Free directions").  Centred on 0 it pulled the free direction away from a
+    box around a fast self-motion; the box's faces couple the free direction with
+    the task's, and the pose level gave up ~0.1 m/s of its task (the obstacle
+    carry from below).  Here the level's rows are met exactly, with a second
+    level below it and alone; alone, the answer is the least motion among the
+    level's optima, against daqp's ``min |x|^2`` s.t. ``A x = b`` and the box."""
+    import qpsolvers
+
+    from wbc.qp.hierarchy import Constraints, HierarchicalSolver, Level
+
+    rng = np.random.default_rng(7)
+    nv = stack.robot.nv
+    for _ in range(20):
+        A, b, lb, ub = _self_motion_case(stack, rng)
+        box = Constraints(lb, ub)
+        assert not np.all((np.linalg.pinv(A) @ b >= lb) & (np.linalg.pinv(A) @ b <= ub))
+        below = Level(np.eye(nv)[:1], np.array([rng.normal()]))
+        for levels in ([Level(A, b), below], [Level(A, b)]):
+            x = HierarchicalSolver(nv).solve(levels, box)
+            np.testing.assert_allclose(A @ x, b, atol=1e-8)
+            assert np.all(x >= lb - 1e-12) and np.all(x <= ub + 1e-12)
+        ref = qpsolvers.solve_qp(np.eye(nv), np.zeros(nv), A=A, b=b, lb=lb, ub=ub,
+                                 solver="daqp")
+        np.testing.assert_allclose(x, ref, atol=1e-7)
