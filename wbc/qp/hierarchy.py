@@ -47,16 +47,18 @@ direction with the task's, where it is optimal to ``O(μ / σ²)`` (1e-6 of the
 task's scale).  A level left to ``ε`` (the last, with no minimum-norm stage
 after it) keeps its ``ε`` alone.
 
-The first level's curvature is centred on the box, not on ``x = 0``: it and
-its ``ε`` are centred on ``c_N = N N^T c`` (``c`` the centre of ``[lb, ub]``, 0
+Where the first level's least-motion optimum (the closed form above) leaves
+the box, its curvature is centred on the box, not on ``x = 0``: it and its
+``ε`` are centred on ``c_N = N N^T c`` (``c`` the centre of ``[lb, ub]``, 0
 where a bound is infinite, clipped into the box), i.e. the level is solved in
 ``y = x - c_N``, which leaves its rows' values unchanged (``A c_N = 0``); then,
 within the set of its optima (``x* + N z`` in the box), its free directions
 are settled at least motion, ``min |x* + N z|²`` (the minimum-norm stage's
 QP; one free direction: an interval), which is what the levels below start
 from and what ``Constraints.below`` measures how far the first level went by.
-Where the box is symmetric about 0 (velocity limits) ``c_N = 0`` and nothing
-changes.  A joint acceleration limit centres the box on the previous command
+Where that optimum is inside the box it is the answer either way, and where
+the box is symmetric about 0 (velocity limits) ``c_N = 0``: nothing changes
+there.  A joint acceleration limit centres the box on the previous command
 (:mod:`wbc.limits.joint_acceleration`): with the curvature ``λ_max²`` centred on
 0, the avoidance's running self-motion (1.2 rad/s) was pulled against the
 box, whose faces couple it with the task, and the level traded its task for
@@ -387,14 +389,16 @@ class HierarchicalSolver:
             lam2 = _lambda2(s[:r], self.damping_threshold, self.damping_max)
             c = eps / w0 if lam2 is None else (eps + lam2) / w0
             x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + c)))
+            if _inside(x, cons):   # (the least motion among the optima: centring changes nothing)
+                self.backend.last_iterations = 0
+                return x, N
             cN = _free_centre(N, cons)   # (svd_tried: levels below reuse N)
             if cN is not None:
                 x += cN
                 self._centred = True
-            if bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
-                    not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all())):
-                self.backend.last_iterations = 0
-                return x, N
+                if _inside(x, cons):
+                    self.backend.last_iterations = 0
+                    return x, N
         else:
             N = None
             cN = None
@@ -429,8 +433,11 @@ class HierarchicalSolver:
                 self._centred = True
         if not svd_tried:   # (after the SVD's point: the same point, already outside)
             x = _unconstrained(H, g)
-            if x is not None and bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
-                    not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all())):
+            if x is not None and cN is not None and _inside(x - cN, cons):
+                self._centred = False      # (the uncentred optimum is inside: as above)
+                self.backend.last_iterations = 0
+                return x - cN, N
+            if x is not None and _inside(x, cons):
                 self.backend.last_iterations = 0
                 return x, N
         x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
@@ -520,6 +527,12 @@ class HierarchicalSolver:
                                       level=len(levels), status="nan")
             np.minimum(np.maximum(x, lb, out=x), ub, out=x)
         return x
+
+
+def _inside(x: np.ndarray, cons: Constraints) -> bool:
+    """Whether ``x`` satisfies the hard constraints (box and rows)."""
+    return bool(((x >= cons.lb) & (x <= cons.ub)).all()) and (
+        not cons.n_in or bool(((cons.C @ x >= cons.l) & (cons.C @ x <= cons.u)).all()))
 
 
 def _free_centre(N: np.ndarray, cons: Constraints) -> np.ndarray | None:

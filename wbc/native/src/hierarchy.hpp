@@ -1153,11 +1153,17 @@ class Hierarchy {
       N = f->N;
       haveN = true;
       wide_least_squares(*f, p0.b, eps, p0.w, damp_s0, damp_lmax, x);
-      haveC = free_centre(N, nullptr, cons);  // (svd_tried: the levels below reuse N)
-      if (haveC) x += cN_;
-      if (inside(x, cons)) {
+      if (inside(x, cons)) {  // (the least motion among the optima: centring changes nothing)
         backend->last_iterations = 0;
         return;
+      }
+      haveC = free_centre(N, nullptr, cons);  // (svd_tried: the levels below reuse N)
+      if (haveC) {
+        x += cN_;
+        if (inside(x, cons)) {
+          backend->last_iterations = 0;
+          return;
+        }
       }
     }
     // Several blocks (or per-row weights) with fewer rows than variables: the
@@ -1198,12 +1204,16 @@ class Hierarchy {
             else N = lf_.N;
             haveN = true;
           }
+          if (inside(x, cons)) {  // (as the svd_tried point above)
+            backend->last_iterations = 0;
+            return;
+          }
           if (reused) {
             if (lazyN) lf_.row_basis(Qr_);
             haveC = free_centre(N, lazyN ? &Qr_ : nullptr, cons);
             if (haveC) x += cN_;
           }
-          if (inside(x, cons) || first_exact(parts, cons, reused, x)) {
+          if ((haveC && inside(x, cons)) || first_exact(parts, cons, reused, x)) {
             backend->last_iterations = 0;
             return;
           }
@@ -1259,9 +1269,20 @@ class Hierarchy {
       if (haveC) g.noalias() -= H * cN_;  // (the QP in y = x - cN: H cN = (eps + mu) cN)
     }
     if (!svd_tried && !multi) {  // (after the SVD's point: the same point, already outside)
-      if (unconstrained(H, g, x, llt_, false) && inside(x, cons)) {
-        backend->last_iterations = 0;
-        return;
+      if (unconstrained(H, g, x, llt_, false)) {
+        if (haveC) {  // (the uncentred optimum, x - cN, inside: the answer, as above)
+          x -= cN_;
+          if (inside(x, cons)) {
+            haveC = false;
+            backend->last_iterations = 0;
+            return;
+          }
+          x += cN_;
+        }
+        if (inside(x, cons)) {
+          backend->last_iterations = 0;
+          return;
+        }
       }
     }
     if (multi && !lowrank && exact_min_vars > 0 && n >= exact_min_vars && cons.n_in() == 0) {
