@@ -65,14 +65,16 @@ constraints:
     # configuration (baxter_moveit_config/config/joint_limits.yaml) plans
     # trajectories with 0.5-1 rad/s^2.  The carry feeds the avoidance's
     # self-motion's share of that trail forward (CarryConfig.servo_lead,
-    # wbc/control/servo_lead.py; docs/transport.md, "Session 11").  Since
-    # then 8/16: the limit binds the pose task too (the same bound holds on
-    # every level), and at 4/8 a fast self-motion left it without the
-    # acceleration to stay on its target: from behind at 0.5 m/s the pose
-    # level's residual reached 170 mm/s and the EE 9.5 mm off, the box slid
-    # under the palms.  Over the six approaches x 4 speeds (partners 1-4):
-    # 4/8 17 cells within 2.5 N, 6/12 18, 8/16 20, 12/24 17 (docs/transport.md,
-    # "Session 12").
+    # wbc/control/servo_lead.py; docs/transport.md, "Session 11").  8/16
+    # since session 12, which read the pose level's residual (170 mm/s from
+    # behind at 0.5 m/s, at 4/8) as this bound's; it was the QP's first level
+    # trading its task against the curvature on its free direction
+    # (wbc/qp/hierarchy.py, "Free directions"; fixed in session 13).  Since
+    # that fix, over the six approaches x 4 speeds (partners 1-4; cells
+    # within 2.5 N / EE within 5 mm / closest at the repulsion's v_max, side
+    # and two): 4/8 22 / 21 / 98 and 95 mm, 6/12 22 / 23 / 103 and 99 mm,
+    # 8/16 21 / 23 / 106 and 101 mm: only 8/16 keeps L_min at v_max
+    # (docs/transport.md, "Session 13").
     a_max: {right_s0: 8.0, right_s1: 8.0, right_e0: 8.0, right_e1: 8.0,
             right_w0: 16.0, right_w1: 16.0, right_w2: 16.0}
     braking: true      # stop before the position limits at a_max
