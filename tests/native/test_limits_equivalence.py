@@ -96,10 +96,10 @@ def test_acceleration_limit_sequences(carry, regime):
 def test_a_running_self_motion_leaves_the_pose_level_exact(carry):
     """The acceleration bound centred on a fast self-motion (the previous
     command: one that meets the pose task's rows, plus 1.2 rad/s at its largest
-    joint along their free direction), no obstacle: the pose level's rows met exactly, its residual 0
-    (the first level's curvature centred on the box: wbc/qp/hierarchy.py, "Free
-    directions"; centred on 0 the level gave up ~0.1 m/s of its task); native
-    equal to Python."""
+    joint along their free direction), no obstacle: the pose level's rows met
+    exactly, its residual 0 (the first level's curvature centred on the box:
+    wbc/qp/hierarchy.py, "Free directions"; centred on 0 the level gave up
+    ~0.1 m/s of its task); native equal to Python."""
     from wbc.qp.hierarchy import null_space
 
     a, b = carry

@@ -374,7 +374,10 @@ class HierarchicalSolver:
         optimum; if that point is inside the hard constraints it is the QP's
         answer, and the QP backend runs only when a limit would be violated.
         Any other first level tries the unconstrained optimum of its QP the same
-        way (:func:`_unconstrained`).
+        way (:func:`_unconstrained`).  Where that least-motion point is outside
+        and the levels below reuse the null space, the level is posed centred on
+        the box (module docstring, "Free directions") and ``_centred`` says so:
+        :meth:`solve` then settles its free directions at least motion.
         """
         parts = lev.parts
         n = self.n
