@@ -35,6 +35,7 @@ METRICS: dict[str, tuple[str, str, float]] = {
     "ee_dev_max_m": ("EE deviation, max", "mm", 1e3),
     "ee_dev_max_mm": ("EE deviation, max", "mm", 1.0),
     "min_obstacle_dist_m": ("closest obstacle", "mm", 1e3),
+    "pose_residual_max": ("pose level's residual, max", "mm/s", 1e3),
     "push_yield_correlation": ("push / yield correlation", "", 1.0),
     "collisions": ("collisions", "", 1.0),
     "obstacle_box_contacts": ("obstacle struck the box", "", 1.0),

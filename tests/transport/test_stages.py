@@ -345,6 +345,42 @@ def test_a_hold_tick_commands_the_integration_base_and_tells_the_limits():
     assert stack.stops == [tick.q_base]          # the stack's safe stop, from θ_c
 
 
+@pytest.mark.parametrize("engine", ["python", "native"])
+def test_the_stack_stage_gives_the_first_levels_residual(engine, root):
+    """``tick.residual`` is the pose task's ``|A q' - b|`` at the measured joints
+    (its rows from the task itself, after the stage set its target): ~0 where
+    the command realises the task, and the shortfall where the acceleration
+    limit leaves no command that does (from rest, 1 m/s asked at once)."""
+    from wbc.stack import load_stack
+    from wbc.transport.stages import Solve
+
+    stack = load_stack(root / "tasks" / "carry.yaml")
+    stack.use_engine(engine)
+    robot, pose = stack.robot, stack.task("pose")
+    q = 0.5 * (robot.limits.q_min + robot.limits.q_max)
+    robot.update(q)
+    T = robot.ee_pose()
+    solve = Solve(stack, pose, Policy(), None, "measured")
+    for speed, met in ((0.005, True), (1.0, False)):
+        sample = SimpleNamespace(position=T.translation + [0.0, 0.001, 0.0],
+                                 velocity=np.array([0.0, speed, 0.0]))
+        tick = _solve_tick(q=q, q_base=q, ee=T.translation.copy(), R=T.rotation, pairs=[],
+                           sample=sample, pace=1.0, offset=np.zeros(3),
+                           offset_rate=np.zeros(3))
+        for lim in stack.limits:     # (from rest: the acceleration limit's previous command)
+            lim.command_sent(np.zeros(robot.nv))
+        solve(tick)
+        assert tick.ok
+        robot.update(q)
+        A, b = pose.compute_rows(robot)
+        independent = float(np.linalg.norm(A @ tick.dq_cmd - b))
+        assert tick.residual == pytest.approx(independent, rel=1e-6, abs=1e-12)
+        assert (tick.residual < 1e-8) == met, tick.residual
+    held = _solve_tick(hold="stale", q=q, q_base=q, pairs=[])
+    solve(held)
+    assert np.isnan(held.residual)                 # (no solve on a hold tick)
+
+
 # ---------------------------------------------------------- command, log
 def test_send_sends_the_command_and_keeps_a_copy_for_the_next_tick():
     from wbc.transport.stages import Send
@@ -413,6 +449,7 @@ def test_record_writes_the_tick_as_one_row():
     assert a["ok"].tolist() == [False, True] and log.force_status[0] == "ok"
     np.testing.assert_array_equal(a["x_d"][0], tick.sample.position)
     assert a["offset_n"][0] == 0.004 and log.messages == ["t=1.25: something"]
+    assert np.isnan(a["residual"]).all()          # (the ticks' default: no solve)
     tick.sample.position[0] = 9.0                 # the row is a copy
     assert a["x_d"][0][0] == 0.5 and log.x_d[0][0] == 0.5
     stopped = _tick(t=2.0)

@@ -29,6 +29,8 @@ METRICS: dict[str, tuple[str, str, float, bool, tuple[float, ...]]] = {
     "force_err_rms_N": ("force error, rms", "N", 1.0, False, ()),
     "ee_dev_max_m": ("EE deviation, max", "mm", 1e3, False, (0.005,)),
     "min_obstacle_dist_m": ("closest obstacle", "mm", 1e3, True, (0.1,)),
+    # (the EE pose task's |A q' - b|, m/s and rad/s together: docs/transport.md, "Metrics")
+    "pose_residual_max": ("pose level's residual, max", "mm/s", 1e3, False, ()),
 }
 #: events counted per experiment: runs where it happened
 EVENTS = ("dropped", "crushed", "collisions", "obstacle_box_contacts", "qp_failures",

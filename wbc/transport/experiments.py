@@ -278,6 +278,9 @@ def metrics(run: CarryRun, interference: bool = False) -> dict:
         "carried_force_err_max_N": emax(in_carry & (t_s >= (lift if lift else run.t_cue) + 0.5)),
         "grasp_force_err_max_N": emax((t_s >= run.grasp_ramp) & (t_s < run.t_cue)),
     }
+    res = np.asarray(L["residual"], float)[sel] if "residual" in L else np.zeros(0)
+    out["pose_residual_max"] = float(np.max(res[np.isfinite(res)])) \
+        if np.isfinite(res).any() else float("nan")
     pp = np.asarray(run.history.get("partner_pace", ()), float)
     if pp.size > 1:                      # the partner's own pace, held back by the robot
         ht = np.asarray(run.history["t"], float)

@@ -321,6 +321,10 @@ class Solve:
     command sent); otherwise the posture
     policy sets the posture reference and the stack is solved at the measured
     joints, integrated from θ_c (an unsolved tick holds position and says why).
+    The stage turns the solver's diagnostics on and gives the first level's
+    residual ``|A q' - b|`` as ``tick.residual`` (the EE pose task's: where it is
+    not 0 the command does not realise the pose task, e.g. a bound that the task
+    cannot meet within; docs/transport.md, "Session 13").
     """
 
     name = "stack"
@@ -336,6 +340,9 @@ class Solve:
         self.sag_gain = float(sag_gain)
         self.avoid_sag_gain = float(avoid_sag_gain)
         self._stopping = False   # a hold tick is decelerating (stop_command)
+        solver = getattr(stack, "solver", None)
+        if hasattr(solver, "diagnostics"):   # (each tick's residuals: tick.residual)
+            solver.diagnostics = True
 
     def sag(self) -> np.ndarray:
         """The sag integral's gains this tick (1/s) on the world's x, y and z:
@@ -386,6 +393,9 @@ class Solve:
             self.posture.update(tick.k, tick.q, free, self.posture_ref)
         cmd = stack.step(tick.q, tick.pairs, q_ref=tick.q_base)
         tick.q_cmd, tick.dq_cmd, tick.ok, tick.beta = cmd.q_target, cmd.q_dot, cmd.ok, cmd.beta
+        info = getattr(getattr(stack, "solver", None), "info", None)
+        if cmd.ok and info is not None and info.residuals:
+            tick.residual = float(info.residuals[0])
         if not cmd.ok:
             tick.say(cmd.message)
 
@@ -468,6 +478,7 @@ class Record:
         log.min_dist.append(min((p.distance for p in tick.pairs), default=float("inf")))
         log.ok.append(tick.ok)
         log.force_status.append(tick.force_status)
+        log.residual.append(tick.residual)
         log.pace.append(tick.pace)
         log.separation.append(tick.separation or "")
         log.protective.append(tick.protective)

@@ -54,7 +54,9 @@ class Tick:
     the admittance's status (``"off"`` without one).
 
     [stack] ``q_cmd`` θ_d (rad), ``dq_cmd`` q' (rad/s), ``ok`` (the QP solved),
-    ``beta`` (A29).  [command] ``q_sent`` θ_d as sent (rad, the next tick's
+    ``beta`` (A29), ``residual`` the first level's residual ``|A q' - b|`` (its
+    rows weighted; the carry's EE pose task, A17-A18: m/s and rad/s together;
+    NaN on a hold tick or without the solver's diagnostics).  [command] ``q_sent`` θ_d as sent (rad, the next tick's
     ``q_prev``).
 
     Any stage: ``hold`` a reason to hold the arm still this tick (the stack
@@ -100,6 +102,7 @@ class Tick:
     dq_cmd: np.ndarray | None = None
     ok: bool = True
     beta: float = 1.0
+    residual: float = float("nan")
     q_sent: np.ndarray | None = None
     # any stage
     hold: str | None = None
@@ -125,7 +128,9 @@ class ControlLog:
     ``pace`` the phase's speed this tick (1 nominal), ``separation`` the
     separation supervisor's state, ``protective`` its S_p (m) and ``relax`` the
     drift of the EE target along each relaxable direction (m or rad;
-    :mod:`wbc.transport.supervisor`, :mod:`wbc.transport.relax`).  ``stopped``
+    :mod:`wbc.transport.supervisor`, :mod:`wbc.transport.relax`); ``residual``
+    the stack's first level's residual (the EE pose task's ``|A q' - b|``, m/s
+    and rad/s; :class:`Tick`).  ``stopped``
     says why the run ended early (None if it did not); ``messages`` what the
     loop reported (a re-synchronised command, an unsolved tick).
     """
@@ -149,11 +154,13 @@ class ControlLog:
     separation: list[str] = field(default_factory=list)
     protective: list[float] = field(default_factory=list)
     relax: list[np.ndarray] = field(default_factory=list)
+    residual: list[float] = field(default_factory=list)
     stopped: str | None = None
     messages: list[str] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log as numpy arrays."""
         keys = ("t", "q", "q_cmd", "ee", "x_d", "offset", "offset_n", "f_d", "f_meas", "f_raw",
-                "f_t", "beta", "min_dist", "ok", "pace", "separation", "protective", "relax")
+                "f_t", "beta", "min_dist", "ok", "pace", "separation", "protective", "relax",
+                "residual")
         return {k: np.asarray(getattr(self, k)) for k in keys}
