@@ -56,8 +56,8 @@ class Tick:
     [stack] ``q_cmd`` θ_d (rad), ``dq_cmd`` q' (rad/s), ``ok`` (the QP solved),
     ``beta`` (A29), ``residual`` the first level's residual ``|A q' - b|`` (its
     rows weighted; the carry's EE pose task, A17-A18: m/s and rad/s together;
-    NaN on a hold tick or without the solver's diagnostics).  [command] ``q_sent`` θ_d as sent (rad, the next tick's
-    ``q_prev``).
+    NaN on a hold tick or without the solver's diagnostics).  [command]
+    ``q_sent`` θ_d as sent (rad, the next tick's ``q_prev``).
 
     Any stage: ``hold`` a reason to hold the arm still this tick (the stack
     stage then commands θ_c with zero velocity: a stale sensor); ``stop`` a
