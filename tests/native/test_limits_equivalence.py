@@ -126,6 +126,68 @@ def test_a_running_self_motion_leaves_the_pose_level_exact(carry):
     diffs.check()
 
 
+#: level 1 of two tasks, the EE position and orientation (6 rows, 7 joints: the
+#: compiled engine's closed form for several blocks), under an acceleration limit
+SPLIT_POSE = """
+robot: ROBOT
+dt: 0.01
+levels:
+  - tasks:
+      - type: position
+        name: position
+      - type: orientation
+        name: orientation
+  - tasks:
+      - type: posture
+        joints: [right_s1, right_e1, right_w1]
+constraints:
+  - type: joint_position
+  - type: joint_velocity
+  - type: joint_acceleration
+    a_max: 8.0
+"""
+
+
+def test_a_running_self_motion_leaves_a_two_task_first_level_exact(stack_yaml):
+    """The same as the pose level's case above with the pose split into a
+    position and an orientation task on the first level (the compiled engine's
+    path for a level of several blocks): its rows met exactly, native equal to
+    Python."""
+    from wbc.qp.hierarchy import null_space
+
+    a, b = twins(stack_yaml(SPLIT_POSE))
+    assert b.engine == "native"
+    rng = np.random.default_rng(9)
+    robot = a.robot
+    diffs, n = Diffs(), 0
+    while n < 30:
+        case = random_case(rng, a, outside=-0.2, target_step=0.002, moving=False)
+        robot.update(case.q)
+        rows = []
+        for s in (a, b):
+            s.task("position").set_target(case.target.translation)
+            s.task("orientation").set_target(case.target.rotation)
+        for name in ("position", "orientation"):
+            rows.append(a.task(name).compute_rows(robot))
+        A = np.vstack([r[0] for r in rows])
+        rhs = np.concatenate([r[1] for r in rows])
+        if np.linalg.svd(A, compute_uv=False)[-1] < 0.1:   # (the damping's, by design)
+            continue
+        N = null_space(A, 1e-9)[:, 0]
+        prev = np.linalg.pinv(A) @ rhs + 1.2 * rng.choice([-1.0, 1.0]) * N / np.max(np.abs(N))
+        for s in (a, b):
+            _acc(s).command_sent(prev)
+        a.solver.reset()
+        b._native.reset()
+        ca, cb = a.step(case.q), b.step(case.q)
+        assert ca.ok and cb.ok and not _acc(a).relaxed
+        assert a.solver.info.residuals[0] < 1e-8, a.solver.info.residuals
+        assert np.linalg.norm(A @ cb.q_dot - rhs) < 1e-8      # (the compiled engine's own)
+        diffs.add(a, ca, cb)
+        n += 1
+    diffs.check()
+
+
 def test_acceleration_limit_relaxed_and_braking(carry):
     """Previous commands the position and velocity limits no longer allow, and
     joints at their limits at speed (braking): the same box, the same relaxed
