@@ -93,37 +93,50 @@ def test_acceleration_limit_sequences(carry, regime):
         assert ca.beta == 1.0
 
 
-def test_a_running_self_motion_leaves_the_pose_level_exact(carry):
-    """The acceleration bound centred on a fast self-motion (the previous
-    command: one that meets the pose task's rows, plus 1.2 rad/s at its largest
-    joint along their free direction), no obstacle: the pose level's rows met
-    exactly, its residual 0 (the first level's curvature centred on the box:
-    wbc/qp/hierarchy.py, "Free directions"; centred on 0 the level gave up
-    ~0.1 m/s of its task); native equal to Python."""
+def _under_a_running_self_motion(a, b, rng, rows, moving: bool) -> None:
+    """30 ticks, each from a previous command that meets the first level's rows
+    (``rows(case)``: their ``A`` and ``b``, the targets set on both stacks) plus
+    1.2 rad/s at its largest joint along their free direction, no obstacle: the
+    level's rows met exactly by both engines (the first level's curvature
+    centred on the box: wbc/qp/hierarchy.py, "Free directions"; centred on 0
+    the level gave up ~0.1 m/s of its task), native equal to Python.  Joints
+    where the rows' singular values are all >= 0.1 (the near-singular damping
+    trades the task by design)."""
     from wbc.qp.hierarchy import null_space
 
-    a, b = carry
-    rng = np.random.default_rng(8)
-    robot = a.robot
     diffs, n = Diffs(), 0
     while n < 30:
-        case = random_case(rng, a, outside=-0.2, target_step=0.002, moving=True)
-        robot.update(case.q)
-        a.pose.set_target(case.target, case.velocity)
-        A, rhs = a.pose.compute_rows(robot)
-        if np.linalg.svd(A, compute_uv=False)[-1] < 0.1:   # (the damping's, by design)
+        case = random_case(rng, a, outside=-0.2, target_step=0.002, moving=moving)
+        a.robot.update(case.q)
+        A, rhs = rows(case)
+        if np.linalg.svd(A, compute_uv=False)[-1] < 0.1:
             continue
         N = null_space(A, 1e-9)[:, 0]
-        # (a command that met the rows, plus the self-motion)
         prev = np.linalg.pinv(A) @ rhs + 1.2 * rng.choice([-1.0, 1.0]) * N / np.max(np.abs(N))
         for s in (a, b):
             _acc(s).command_sent(prev)
-        ca, cb = tick_both(a, b, case, [], cold=True)
+        a.solver.reset()
+        b._native.reset()
+        ca, cb = a.step(case.q), b.step(case.q)
         assert ca.ok and cb.ok and not _acc(a).relaxed
         assert a.solver.info.residuals[0] < 1e-8, a.solver.info.residuals
+        assert np.linalg.norm(A @ cb.q_dot - rhs) < 1e-8      # (the compiled engine's own)
         diffs.add(a, ca, cb)
         n += 1
     diffs.check()
+
+
+def test_a_running_self_motion_leaves_the_pose_level_exact(carry):
+    """The carry's stack: the EE pose task on the first level
+    (:func:`_under_a_running_self_motion`)."""
+    a, b = carry
+
+    def rows(case):
+        for s in (a, b):
+            s.pose.set_target(case.target, case.velocity)
+        return a.pose.compute_rows(a.robot)
+
+    _under_a_running_self_motion(a, b, np.random.default_rng(8), rows, moving=True)
 
 
 #: level 1 of two tasks, the EE position and orientation (6 rows, 7 joints: the
@@ -149,43 +162,20 @@ constraints:
 
 
 def test_a_running_self_motion_leaves_a_two_task_first_level_exact(stack_yaml):
-    """The same as the pose level's case above with the pose split into a
-    position and an orientation task on the first level (the compiled engine's
-    path for a level of several blocks): its rows met exactly, native equal to
-    Python."""
-    from wbc.qp.hierarchy import null_space
-
+    """The pose split into a position and an orientation task on the first level
+    (the compiled engine's path for a level of several blocks;
+    :func:`_under_a_running_self_motion`)."""
     a, b = twins(stack_yaml(SPLIT_POSE))
     assert b.engine == "native"
-    rng = np.random.default_rng(9)
-    robot = a.robot
-    diffs, n = Diffs(), 0
-    while n < 30:
-        case = random_case(rng, a, outside=-0.2, target_step=0.002, moving=False)
-        robot.update(case.q)
-        rows = []
+
+    def rows(case):
         for s in (a, b):
             s.task("position").set_target(case.target.translation)
             s.task("orientation").set_target(case.target.rotation)
-        for name in ("position", "orientation"):
-            rows.append(a.task(name).compute_rows(robot))
-        A = np.vstack([r[0] for r in rows])
-        rhs = np.concatenate([r[1] for r in rows])
-        if np.linalg.svd(A, compute_uv=False)[-1] < 0.1:   # (the damping's, by design)
-            continue
-        N = null_space(A, 1e-9)[:, 0]
-        prev = np.linalg.pinv(A) @ rhs + 1.2 * rng.choice([-1.0, 1.0]) * N / np.max(np.abs(N))
-        for s in (a, b):
-            _acc(s).command_sent(prev)
-        a.solver.reset()
-        b._native.reset()
-        ca, cb = a.step(case.q), b.step(case.q)
-        assert ca.ok and cb.ok and not _acc(a).relaxed
-        assert a.solver.info.residuals[0] < 1e-8, a.solver.info.residuals
-        assert np.linalg.norm(A @ cb.q_dot - rhs) < 1e-8      # (the compiled engine's own)
-        diffs.add(a, ca, cb)
-        n += 1
-    diffs.check()
+        parts = [a.task(name).compute_rows(a.robot) for name in ("position", "orientation")]
+        return np.vstack([A for A, _ in parts]), np.concatenate([r for _, r in parts])
+
+    _under_a_running_self_motion(a, b, np.random.default_rng(9), rows, moving=False)
 
 
 def test_acceleration_limit_relaxed_and_braking(carry):
