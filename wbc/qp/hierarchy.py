@@ -278,7 +278,6 @@ class HierarchicalSolver:
         self.backend_name = backend
         self.backend: Backend = make_backend(backend, n, **settings)
         self.info = SolveInfo()
-        self._centred = False   # (the first level was centred on the box: _first_level)
         #: record per-level iterations and residuals in :attr:`info` (costs a little)
         self.diagnostics = False
         self._eps_eye = self.regularization * np.eye(n)
@@ -361,11 +360,12 @@ class HierarchicalSolver:
             H += max(self.free_curvature * float(np.max(np.diag(H))), fd) * (N @ N.T)
 
     def _first_level(self, k: int, lev: Level, cons: Constraints, need_null: bool,
-                     reused: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """The first level solved, in the whole space; and the null-space basis of
+                     reused: bool) -> tuple[np.ndarray, np.ndarray | None, bool]:
+        """The first level solved, in the whole space; the null-space basis of
         its rows when it comes for free (``need_null``) or when the QP backend
         runs and a later stage re-decides its free directions (``reused``: the
-        backend then gets them with ``μ``, see the module docstring).
+        backend then gets them with ``μ``, see the module docstring); and
+        whether the level was posed centred on the box.
 
         A level of one block whose rows leave directions free (fewer rows than
         variables: the EE pose task above the paper's level 2) is solved first
@@ -376,15 +376,15 @@ class HierarchicalSolver:
         Any other first level tries the unconstrained optimum of its QP the same
         way (:func:`_unconstrained`).  Where that least-motion point is outside
         and the levels below reuse the null space, the level is posed centred on
-        the box (module docstring, "Free directions") and ``_centred`` says so:
-        :meth:`solve` then settles its free directions at least motion.
+        the box (module docstring, "Free directions"), and the third value says
+        so: :meth:`solve` then settles its free directions at least motion.
         """
         parts = lev.parts
         n = self.n
         eps = self.regularization
         A0, b0, w0, _ = parts[0]
         svd_tried = need_null and len(parts) == 1 and A0.shape[0] < n and type(w0) is float
-        self._centred = False
+        centred = False
         if svd_tried:
             U, s, Vt = lev.svd if lev.svd is not None else _svd(A0)
             r = int(np.sum(s > self.rank_tol * s[0])) if len(s) and s[0] > 0 else 0
@@ -394,14 +394,14 @@ class HierarchicalSolver:
             x = Vt[:r].T @ ((U[:, :r].T @ b0) * (s[:r] / (s[:r] * s[:r] + c)))
             if _inside(x, cons):   # (the least motion among the optima: centring changes nothing)
                 self.backend.last_iterations = 0
-                return x, N
+                return x, N, False
             cN = _free_centre(N, cons)   # (svd_tried: levels below reuse N)
             if cN is not None:
                 x += cN
-                self._centred = True
+                centred = True
                 if _inside(x, cons):
                     self.backend.last_iterations = 0
-                    return x, N
+                    return x, N, True
         else:
             N = None
             cN = None
@@ -433,18 +433,17 @@ class HierarchicalSolver:
                 cN = _free_centre(N, cons)
             if cN is not None:   # (the QP in y = x - c_N: H c_N = (ε + μ) c_N)
                 g -= H @ cN
-                self._centred = True
+                centred = True
         if not svd_tried:   # (after the SVD's point: the same point, already outside)
             x = _unconstrained(H, g)
             if x is not None and cN is not None and _inside(x - cN, cons):
-                self._centred = False      # (the uncentred optimum is inside: as above)
-                self.backend.last_iterations = 0
-                return x - cN, N
+                self.backend.last_iterations = 0   # (the uncentred optimum is inside: as above)
+                return x - cN, N, False
             if x is not None and _inside(x, cons):
                 self.backend.last_iterations = 0
-                return x, N
+                return x, N, centred
         x = self.backend.solve(k, H, g, self._no_eq, self._no_e, cons)
-        return x, N
+        return x, N, centred
 
     def solve(self, levels: list[Level], cons: Constraints) -> np.ndarray:
         """Solve the stack; raise :class:`NoSolutionFound` if the first level fails.
@@ -477,9 +476,9 @@ class HierarchicalSolver:
             reused = k != last or (self.min_norm == "auto" and rows < free) \
                 or self.min_norm == "always"
             if Z is None:
-                x, N = self._first_level(k, lev, cons, k != last, reused)
+                x, N, centred = self._first_level(k, lev, cons, k != last, reused)
                 AZs = [p[0] for p in parts]
-                if self._centred:   # its free directions at least motion ("Free directions")
+                if centred:   # its free directions at least motion ("Free directions")
                     np.minimum(np.maximum(x, lb, out=x), ub, out=x)
                     x = x + N @ self._subproblem(len(levels) + 1, np.eye(N.shape[1]), N.T @ x,
                                                  x, N, cons)

@@ -341,8 +341,10 @@ class Solve:
         self.avoid_sag_gain = float(avoid_sag_gain)
         self._stopping = False   # a hold tick is decelerating (stop_command)
         solver = getattr(stack, "solver", None)
-        if hasattr(solver, "diagnostics"):   # (each tick's residuals: tick.residual)
-            solver.diagnostics = True
+        #: the solver whose diagnostics give tick.residual (None: it has none)
+        self._diagnosed = solver if hasattr(solver, "diagnostics") else None
+        if self._diagnosed is not None:
+            self._diagnosed.diagnostics = True
 
     def sag(self) -> np.ndarray:
         """The sag integral's gains this tick (1/s) on the world's x, y and z:
@@ -393,7 +395,7 @@ class Solve:
             self.posture.update(tick.k, tick.q, free, self.posture_ref)
         cmd = stack.step(tick.q, tick.pairs, q_ref=tick.q_base)
         tick.q_cmd, tick.dq_cmd, tick.ok, tick.beta = cmd.q_target, cmd.q_dot, cmd.ok, cmd.beta
-        info = getattr(getattr(stack, "solver", None), "info", None)
+        info = getattr(self._diagnosed, "info", None)
         if cmd.ok and info is not None and info.residuals:
             tick.residual = float(info.residuals[0])
         if not cmd.ok:

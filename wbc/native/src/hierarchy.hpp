@@ -565,10 +565,11 @@ class Hierarchy {
       const bool reused = k != last || (min_norm == 1 && rows < free_) || min_norm == 2;
       bool haveN = false, lazyN = false;
       if (!haveZ) {
+        bool centred = false;
         first_level(k, parts, k != last, reused, k == 0 ? level0 : nullptr, cons, N, haveN, lazyN,
-                    x);
+                    x, centred);
         haveX = true;
-        if (centred_) {  // its free directions at least motion (hierarchy.py, "Free directions")
+        if (centred) {  // its free directions at least motion (hierarchy.py, "Free directions")
           clip_into(x, cons.lb, cons.ub);
           Zr_.set_dense(lazyN ? lf_.null_basis() : N);
           Zr_.tr_times(x, gr_);
@@ -1128,13 +1129,14 @@ class Hierarchy {
   }
 
   // HierarchicalSolver._first_level
-  // (lazyN: the null space is lf_'s QR form, N not formed)
+  // (lazyN: the null space is lf_'s QR form, N not formed; centred: posed centred on
+  // the box, cN_, whose free directions solve then settles at least motion)
   void first_level(int k, const std::vector<const Part *> &parts, bool need_null, bool reused,
                    const WideFactor *given, const Constraints &cons, Mat &N, bool &haveN,
-                   bool &lazyN, Vec &x) {
+                   bool &lazyN, Vec &x, bool &centred) {
     haveN = false;
     lazyN = false;
-    bool &haveC = centred_;  // (the box's centre in the free directions, cN_: free_centre)
+    bool &haveC = centred;  // (the box's centre in the free directions, cN_: free_centre)
     haveC = false;
     const Part &p0 = *parts[0];
     const long n = cons.lb.size();
@@ -1350,8 +1352,7 @@ class Hierarchy {
 
   Mat R_, H0_, M0_, G0_;
   Vec g0_, bb_, cd_, y0_, c_, cN_, gr_;
-  bool centred_ = false;  // (first_level: centred on the box, cN_)
-  NullBasis Zr_;  // (the first level's free directions, when centred_)
+  NullBasis Zr_;  // (the first level's free directions, when first_level centred it)
   std::vector<long> ix_;
   // solve's and subproblem's workspaces
   Vec x_, g_, res_, dx_, z_, ze_, Rz_, lbx_, ubx_, lo_, up_;
